@@ -83,7 +83,9 @@ def load_log(path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarray], dict[
         raise ConfigError(f"log file {path!r}: 'meta' is not valid JSON ({exc})") from None
     kind = meta.get("kind") if isinstance(meta, dict) else None
     if kind not in KINDS:
-        raise ConfigError(f"log file {path!r}: meta.kind must be one of {list(KINDS)}, got {kind!r}")
+        raise ConfigError(
+            f"log file {path!r}: meta.kind must be one of {list(KINDS)}, got {kind!r}"
+        )
     time = data["time"]
     if time.ndim != 1 or time.size == 0 or not np.all(np.diff(time) > 0):
         raise ConfigError(f"log file {path!r}: 'time' must be a non-empty increasing 1-D array")

@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 
 from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.validation import require_length, require_positive
+from tiltquad_drake.validation import require_length, require_nonnegative, require_positive
 
 
 @dataclasses.dataclass
@@ -55,10 +55,8 @@ class TiltQuadParams:
             "ceiling_k1",
         ):
             require_positive(name, getattr(self, name))
-        if not (np.isfinite(self.drag_coefficient) and self.drag_coefficient >= 0):
-            raise ConfigError(f"drag_coefficient must be finite and >= 0, got {self.drag_coefficient}")
-        if not (np.isfinite(self.ceiling_k2_m) and self.ceiling_k2_m >= 0):
-            raise ConfigError(f"ceiling_k2_m must be finite and >= 0, got {self.ceiling_k2_m}")
+        require_nonnegative("drag_coefficient", self.drag_coefficient)
+        require_nonnegative("ceiling_k2_m", self.ceiling_k2_m)
         require_length("inertia_diagonal_kg_m2", self.inertia_diagonal_kg_m2, 3)
         require_length("inertia_products_kg_m2", self.inertia_products_kg_m2, 3)
         eig = np.linalg.eigvalsh(self.inertia)

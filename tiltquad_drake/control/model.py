@@ -59,12 +59,16 @@ def _derivative(x, u, m, J, Ji, g, lam, out):  # noqa: ANN001 - numba kernel
     wx, wy, wz = x[10], x[11], x[12]
     f0, f1, f2 = u[0] / m, u[1] / m, u[2] / m
     out[0], out[1], out[2] = x[3], x[4], x[5]
-    out[3] = (1 - 2 * (qy * qy + qz * qz)) * f0 + 2 * (qx * qy - w * qz) * f1 + 2 * (
-        qx * qz + w * qy
-    ) * f2
-    out[4] = 2 * (qx * qy + w * qz) * f0 + (1 - 2 * (qx * qx + qz * qz)) * f1 + 2 * (
-        qy * qz - w * qx
-    ) * f2
+    out[3] = (
+        (1 - 2 * (qy * qy + qz * qz)) * f0
+        + 2 * (qx * qy - w * qz) * f1
+        + 2 * (qx * qz + w * qy) * f2
+    )
+    out[4] = (
+        2 * (qx * qy + w * qz) * f0
+        + (1 - 2 * (qx * qx + qz * qz)) * f1
+        + 2 * (qy * qz - w * qx) * f2
+    )
     out[5] = (
         2 * (qx * qz - w * qy) * f0
         + 2 * (qy * qz + w * qx) * f1
