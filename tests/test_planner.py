@@ -238,3 +238,16 @@ def test_validate_after_field_changes() -> None:
         params.validate()
     with pytest.raises(ConfigError, match="sample_period_s"):
         WaypointPlanner(params)
+
+
+def test_loads_with_yaml_load_typed() -> None:
+    from pydrake.common.yaml import yaml_load_typed
+
+    data = (
+        "waypoints_m: [[2, 2, 1.5], [5, 8, 2]]\nwaypoint_times_s: [0, 10]\nhorizon: 7\n"
+        "filter_range_1based: [381, 440]\n"
+    )
+    params = yaml_load_typed(schema=PlannerParams, data=data).validate()
+    assert params.waypoints_m == [[2.0, 2.0, 1.5], [5.0, 8.0, 2.0]]
+    assert params.horizon == 7
+    assert params.sample_count == 600

@@ -29,10 +29,8 @@ boundaries are, outside the room.
 Everything works on arrays of points of shape (..., 3); one point costs about 20 µs.
 """
 
-from __future__ import annotations
-
 import dataclasses
-from typing import NamedTuple
+from typing import NamedTuple, Self
 
 import numpy as np
 
@@ -179,7 +177,7 @@ class Room:
         object.__setattr__(self, "_names", names)
 
     @classmethod
-    def default(cls) -> Room:
+    def default(cls) -> Self:
         """The room of REFERENCE.md."""
         return cls()
 

@@ -24,14 +24,19 @@ too large), and it reproduces REFERENCE.md's facts on the 1000-sample grid exact
 0.0448 m at sample 130 = 3.250 s, highest 3.809 m at 14.075 s (14.09 s in spline time), crossing
 y = 5 at z = 2.093 m. Between samples the reference is linear in time (exact at multiples of Ts,
 where the controller samples it); before t_0 it holds the first sample, after the end the last.
-"""
 
-from __future__ import annotations
+**Clearance of the report's path** (:attr:`WaypointPlanner.clearance`, measured on the samples):
+the point passes 4.5 cm above the floor (3.25 s), 7.6 cm from the window sill's top edge (8.55 s;
+9.3 cm above it where it crosses y = 5 at 8.60 s) and 19 cm below the ceiling (14.075 s). The
+drone's cylinder (r 0.28 m, h 0.05 m) does not fit: it cuts the sill by 9.2 cm at 8.35 s (the
+centre is 1.96 m high, 19 cm before the wall plane) and the floor by 5 mm at 3.25 s, so the
+planner warns (:class:`~tiltquad_drake.room.ClearanceWarning`).
+"""
 
 import dataclasses
 import operator
 import warnings
-from typing import NamedTuple
+from typing import NamedTuple, Self
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
@@ -117,7 +122,7 @@ class PlannerParams:
         """n_s + n_h: length of the reference table (1000 by default)."""
         return self.spline_sample_count + self.hold_sample_count
 
-    def validate(self, room: Room | None = None) -> PlannerParams:
+    def validate(self, room: Room | None = None) -> Self:
         """Raise :class:`ConfigError` naming the first invalid field; return self.
 
         Waypoints must lie inside ``room``'s outer box (the default room if None).
