@@ -63,7 +63,10 @@ def state_derivative(
     )
     if quaternion_stabilization:
         qdot += quaternion_stabilization * (1.0 - q @ q) * q
-    wdot = inertia_inv @ (u[3:6] - np.cross(w, inertia @ w))
+    h = inertia @ w
+    # ω × Jω written out: np.cross costs ~50 µs per call on 3-vectors here.
+    gyro = np.array([wy * h[2] - wz * h[1], wz * h[0] - wx * h[2], wx * h[1] - wy * h[0]])
+    wdot = inertia_inv @ (u[3:6] - gyro)
     out = np.empty(STATE_SIZE)
     out[POSITION] = x[VELOCITY]
     out[VELOCITY] = accel

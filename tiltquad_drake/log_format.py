@@ -1,7 +1,9 @@
 """The ``log.npz`` format written by every run, and its validating loader.
 
-A log is an uncompressed NumPy ``.npz`` archive. Every signal is sampled at the controller
-period on one shared time grid (``time``, shape (T,)); a signal of width n has shape (T, n).
+A log is an uncompressed NumPy ``.npz`` archive, reproducible bit for bit for a given scenario
+and seed (wall-clock figures live in the run's ``timing.npz`` and ``metrics.json`` instead).
+Every signal is sampled at the controller period on one shared time grid (``time``, shape
+(T,)); a signal of width n has shape (T, n).
 ``meta`` is a JSON string (0-d unicode array) describing the run.
 
 Tilting-quadrotor runs (``meta["kind"] == "tilt"``):
@@ -19,7 +21,8 @@ rotor_speed_squared           4       u_ω,i = |ω_r,i| ω_r,i ((rad/s)²)
 tilt_angles                   4       α_i (rad)
 allocator_saturated           4       1 where the allocator clipped rotor i
 disturbance_force             3       wind force on the body, world frame (N)
-solver_stats                  4       [solve time (s), status code, cost, iterations]
+solver_stats                  4       [0, status code, cost, iterations]; column 0 (solve
+                                       time) is zeroed here and kept in ``timing.npz``
 safety                        3       [clearance of the collision cylinder (m),
                                        near-surface flag (0/1), clearance of the tip radius (m)]
 meta                          —       JSON: name, kind, seed, solver, duration_s, waypoints, …

@@ -5,9 +5,8 @@ because ``pydrake.common.yaml.yaml_load_typed`` fills a default instance field b
 :meth:`TiltQuadParams.validate` after changing fields (the scenario loader and every system do).
 """
 
-from __future__ import annotations
-
 import dataclasses
+from typing import Self
 
 import numpy as np
 
@@ -43,7 +42,7 @@ class TiltQuadParams:
     def __post_init__(self) -> None:
         self.validate()
 
-    def validate(self) -> TiltQuadParams:
+    def validate(self) -> Self:
         """Raise :class:`ConfigError` naming the first invalid field; return self."""
         for name in (
             "mass_kg",

@@ -30,12 +30,21 @@ FIGURE_NAMES = (
 )
 
 
+def _readable_limits(ax, min_span: float = 0.1) -> None:  # noqa: ANN001
+    """Widen a y-axis whose data span is rounding noise, so 1e-16 N does not fill the plot."""
+    low, high = ax.get_ylim()
+    if high - low < min_span * 1e-3:
+        mid = 0.5 * (low + high)
+        ax.set_ylim(mid - min_span / 2, mid + min_span / 2)
+
+
 def _tracking(ax_row, t, actual, reference, labels, unit) -> None:  # noqa: ANN001
     for i, ax in enumerate(ax_row):
         ax.plot(t, actual[:, i], "-", lw=1.4, label="actual")
         ax.plot(t, reference[:, i], "--", lw=1.2, label="reference")
         ax.set_ylabel(f"{labels[i]} [{unit}]")
         ax.grid(alpha=0.3)
+        _readable_limits(ax)
     ax_row[0].legend(loc="best")
     ax_row[-1].set_xlabel("time [s]")
 
@@ -107,6 +116,7 @@ def plot_tilt_run(log: dict[str, np.ndarray], title: str, out_dir: Path) -> list
         ax.plot(t, log["wrench_command"][:, i], "--", lw=1.1, label="optimal (NMPC)")
         ax.set_ylabel(names[i])
         ax.grid(alpha=0.3)
+        _readable_limits(ax)
     axs[0, 0].legend(loc="best", fontsize=8)
     for ax in axs[1]:
         ax.set_xlabel("time [s]")

@@ -1,8 +1,7 @@
 """Collision shape and safety thresholds of the tilting quadrotor."""
 
-from __future__ import annotations
-
 import dataclasses
+from typing import Self
 
 from tiltquad_drake.room import (
     DRONE_HALF_HEIGHT_M,
@@ -35,7 +34,7 @@ class SafetyConfig:
     def __post_init__(self) -> None:
         self.validate()
 
-    def validate(self) -> SafetyConfig:
+    def validate(self) -> Self:
         require_positive("collision_radius_m", self.collision_radius_m)
         require_nonnegative("collision_half_height_m", self.collision_half_height_m)
         if self.tip_radius_m is not None:

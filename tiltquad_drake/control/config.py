@@ -1,8 +1,7 @@
 """Configuration of the tilting-quadrotor NMPC (defaults: the authors' reference code)."""
 
-from __future__ import annotations
-
 import dataclasses
+from typing import Self
 
 import numpy as np
 
@@ -59,7 +58,7 @@ class NmpcConfig:
     def __post_init__(self) -> None:
         self.validate()
 
-    def validate(self) -> NmpcConfig:
+    def validate(self) -> Self:
         """Raise :class:`ConfigError` naming the first invalid field; return self."""
         require_positive("sample_period_s", self.sample_period_s)
         if not isinstance(self.horizon, int) or isinstance(self.horizon, bool) or self.horizon < 1:

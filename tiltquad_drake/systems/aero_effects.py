@@ -101,14 +101,24 @@ class AerodynamicEffects(LeafSystem):
     region, if tracked exactly.
 
     NaN or infinite inputs raise :class:`~tiltquad_drake.errors.ConfigError` naming the port.
+
+    ``ground_effect`` / ``ceiling_effect`` (default True) switch either effect off, for
+    ablation runs that show what each one does to the flight.
     """
 
     def __init__(
-        self, params: TiltQuadParams | None = None, *, max_factor: float = DEFAULT_MAX_FACTOR
+        self,
+        params: TiltQuadParams | None = None,
+        *,
+        max_factor: float = DEFAULT_MAX_FACTOR,
+        ground_effect: bool = True,
+        ceiling_effect: bool = True,
     ) -> None:
         super().__init__()
         self._params = (params if params is not None else TiltQuadParams()).validate()
         self._cap = _check_cap(max_factor)
+        self._ground_on = bool(ground_effect)
+        self._ceiling_on = bool(ceiling_effect)
         self._ceiling = float(self._params.ceiling_height_m)
         self._wrench_in = self.DeclareVectorInputPort("wrench", 6)
         self._state_in = self.DeclareVectorInputPort("state", STATE_SIZE)
@@ -122,7 +132,9 @@ class AerodynamicEffects(LeafSystem):
     def thrust_factor(self, z_m: float) -> float:
         """The combined factor k (dimensionless) applied to the body force at height ``z_m``."""
         p, cap = self._params, self._cap
-        k = ground_effect_factor(z_m, p, cap) * ceiling_effect_factor(self._ceiling - z_m, p, cap)
+        k = ground_effect_factor(z_m, p, cap) if self._ground_on else 1.0
+        if self._ceiling_on:
+            k *= ceiling_effect_factor(self._ceiling - z_m, p, cap)
         return min(k, cap)
 
     def get_wrench_input_port(self):

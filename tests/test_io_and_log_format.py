@@ -1,0 +1,78 @@
+"""Atomic writes and the validating log loader."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tiltquad_drake.errors import ConfigError
+from tiltquad_drake.io import atomic_open, write_json_atomic, write_npz_atomic
+from tiltquad_drake.log_format import TILT_SIGNALS, load_log, pack_meta
+
+
+def _tilt_log(n: int = 5) -> dict[str, np.ndarray]:
+    log = {"time": np.arange(n) * 0.025, "meta": pack_meta({"kind": "tilt", "name": "t"})}
+    for key, width in TILT_SIGNALS.items():
+        log[key] = np.zeros((n, width))
+    return log
+
+
+def test_atomic_open_keeps_previous_file_on_error(tmp_path):
+    path = tmp_path / "a.json"
+    write_json_atomic(path, {"x": 1})
+    with pytest.raises(RuntimeError), atomic_open(path, "w") as handle:
+        handle.write('{"x": 2, "trunc')
+        raise RuntimeError("killed mid-write")
+    assert json.loads(path.read_text()) == {"x": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["a.json"]  # no temporary left behind
+
+
+def test_json_writes_non_finite_as_null(tmp_path):
+    write_json_atomic(tmp_path / "m.json", {"a": float("nan"), "b": np.float64(2.0)})
+    assert json.loads((tmp_path / "m.json").read_text()) == {"a": None, "b": 2.0}
+
+
+def test_npz_is_bitwise_reproducible(tmp_path):
+    log = _tilt_log()
+    write_npz_atomic(tmp_path / "a.npz", log)
+    write_npz_atomic(tmp_path / "b.npz", log)
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+
+
+def test_load_log_round_trip(tmp_path):
+    write_npz_atomic(tmp_path / "log.npz", _tilt_log())
+    data, meta = load_log(tmp_path / "log.npz")
+    assert meta["kind"] == "tilt" and data["state"].shape == (5, 13)
+
+
+@pytest.mark.parametrize(
+    ("mutate", "message"),
+    [
+        (lambda log: log.pop("meta"), "needs 'time' and 'meta'"),
+        (lambda log: log.update(meta=pack_meta({"kind": "other"})), "meta.kind"),
+        (lambda log: log.pop("tilt_angles"), "missing signal 'tilt_angles'"),
+        (lambda log: log.update(state=np.zeros((5, 12))), "signal 'state' must have shape"),
+        (lambda log: log.update(time=np.zeros(5)), "increasing"),
+    ],
+)
+def test_load_log_rejects_foreign_files(tmp_path, mutate, message):
+    log = _tilt_log()
+    mutate(log)
+    write_npz_atomic(tmp_path / "log.npz", log)
+    with pytest.raises(ConfigError, match=message):
+        load_log(tmp_path / "log.npz")
+
+
+def test_load_log_rejects_missing_and_truncated(tmp_path):
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_log(tmp_path / "nope.npz")
+    write_npz_atomic(tmp_path / "log.npz", _tilt_log())
+    data = (tmp_path / "log.npz").read_bytes()
+    (tmp_path / "cut.npz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ConfigError, match="not a readable .npz"):
+        load_log(tmp_path / "cut.npz")
+    (tmp_path / "text.npz").write_text("hello")
+    with pytest.raises(ConfigError, match="not a readable .npz"):
+        load_log(tmp_path / "text.npz")

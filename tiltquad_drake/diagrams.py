@@ -1,0 +1,137 @@
+"""Builders: scenario → Diagram, with a logger on every signal the figures and metrics need.
+
+The tilting-quadrotor diagram is the report's Figure 5::
+
+    WaypointPlanner ─reference_horizon─> TiltQuadNmpc ─wrench─> VoliroAllocator
+        ─rotor_speed_squared, tilt_angles─> RotorWrench ─wrench─> AerodynamicEffects
+        ─wrench─> TiltQuadrotorPlant ─state─> (NMPC, AerodynamicEffects, SafetyMonitor)
+    WindDisturbance ─force─> TiltQuadrotorPlant.disturbance_force
+
+Every logger samples at the controller period so all signals share one time grid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
+
+from tiltquad_drake.control.solvers import OcpSolver
+from tiltquad_drake.room import DEFAULT_ROOM, Room
+from tiltquad_drake.scenario import TiltScenario
+from tiltquad_drake.systems.aero_effects import AerodynamicEffects
+from tiltquad_drake.systems.planner import WaypointPlanner
+from tiltquad_drake.systems.rotor_wrench import RotorWrench
+from tiltquad_drake.systems.safety import SafetyMonitor
+from tiltquad_drake.systems.tiltquad_plant import TiltQuadrotorPlant
+from tiltquad_drake.systems.voliro_allocator import VoliroAllocator
+from tiltquad_drake.systems.wind import WindDisturbance
+
+
+@dataclasses.dataclass
+class TiltDiagram:
+    """The built diagram and handles to the parts a run needs."""
+
+    diagram: Diagram
+    plant: TiltQuadrotorPlant
+    controller: LeafSystem  # TiltQuadNmpc, or a ConstantVectorSource in open loop
+    planner: WaypointPlanner
+    safety: SafetyMonitor
+    loggers: dict[str, VectorLogSink]
+
+
+def build_tilt_diagram(
+    config: TiltScenario,
+    *,
+    seed: int,
+    room: Room = DEFAULT_ROOM,
+    solver: OcpSolver | None = None,
+    nmpc_options: dict | None = None,
+) -> TiltDiagram:
+    """Build the closed loop of the report's Figure 5 for ``config``.
+
+    ``config.open_loop`` replaces the NMPC by a constant hover wrench (the open-loop demo).
+    ``solver`` overrides the NMPC back end (tests inject failing solvers), ``nmpc_options``
+    are extra keyword arguments of :class:`TiltQuadNmpc` (e.g. ``fail_on_steps``).
+    """
+    vehicle = config.vehicle
+    open_loop = config.open_loop
+    ts = config.nmpc.sample_period_s
+    builder = DiagramBuilder()
+    add = builder.AddNamedSystem
+
+    # One horizon and one seed for the whole run: the NMPC's horizon, the scenario's seed.
+    planner_params = dataclasses.replace(config.planner, horizon=config.nmpc.horizon)
+    planner = add("planner", WaypointPlanner(planner_params, room))
+    if open_loop:
+        controller = add("controller", ConstantVectorSource(vehicle.hover_wrench()))
+    else:
+        from tiltquad_drake.control.nmpc import TiltQuadNmpc
+
+        controller = add(
+            "nmpc", TiltQuadNmpc(config.nmpc, vehicle, solver=solver, **(nmpc_options or {}))
+        )
+    allocator = add(
+        "allocator",
+        VoliroAllocator(
+            vehicle,
+            max_rotor_speed_squared=config.allocator.max_rotor_speed_squared,
+            max_tilt_rad=config.allocator.max_tilt_rad,
+        ),
+    )
+    rotors = add("rotor_wrench", RotorWrench(vehicle))
+    aero = add(
+        "aero_effects",
+        AerodynamicEffects(
+            vehicle,
+            max_factor=config.aero.max_factor,
+            ground_effect=config.aero.ground_effect,
+            ceiling_effect=config.aero.ceiling_effect,
+        ),
+    )
+    plant = add("plant", TiltQuadrotorPlant(vehicle))
+    wind = add("wind", WindDisturbance(dataclasses.replace(config.wind, seed=seed)))
+    tip = config.safety.tip_radius_m or vehicle.arm_length_m + vehicle.rotor_radius_m
+    safety = add("safety", SafetyMonitor(config.safety, tip, room))
+
+    connect = builder.Connect
+    state = plant.GetOutputPort("state")
+    if not open_loop:
+        connect(state, controller.GetInputPort("state"))
+        connect(
+            planner.GetOutputPort("reference_horizon"),
+            controller.GetInputPort("reference_horizon"),
+        )
+    command = controller.get_output_port(0) if open_loop else controller.GetOutputPort("wrench")
+    connect(command, allocator.GetInputPort("wrench"))
+    for name in ("rotor_speed_squared", "tilt_angles"):
+        connect(allocator.GetOutputPort(name), rotors.GetInputPort(name))
+    connect(rotors.GetOutputPort("wrench"), aero.GetInputPort("wrench"))
+    connect(state, aero.GetInputPort("state"))
+    connect(aero.GetOutputPort("wrench"), plant.GetInputPort("wrench"))
+    connect(wind.GetOutputPort("force"), plant.GetInputPort("disturbance_force"))
+    connect(state, safety.GetInputPort("state"))
+
+    signals = {
+        "state": state,
+        "reference": planner.GetOutputPort("reference"),
+        "wrench_command": command,
+        "wrench_rotors": rotors.GetOutputPort("wrench"),
+        "wrench_actual": aero.GetOutputPort("wrench"),
+        "rotor_speed_squared": allocator.GetOutputPort("rotor_speed_squared"),
+        "tilt_angles": allocator.GetOutputPort("tilt_angles"),
+        "allocator_saturated": allocator.GetOutputPort("saturated"),
+        "disturbance_force": wind.GetOutputPort("force"),
+        "safety": safety.GetOutputPort("safety"),
+    }
+    if not open_loop:
+        signals["solver_stats"] = controller.GetOutputPort("solver_stats")
+    loggers = {}
+    for name, port in signals.items():
+        logger = LogVectorOutput(port, builder, publish_period=ts)
+        logger.set_name(f"log_{name}")
+        loggers[name] = logger
+    diagram = builder.Build()
+    diagram.set_name("tilt_quadrotor_nmpc" if not open_loop else "tilt_quadrotor_open_loop")
+    return TiltDiagram(diagram, plant, controller, planner, safety, loggers)
