@@ -1,6 +1,7 @@
 """Builders: scenario → Diagram, with a logger on every signal the figures and metrics need.
 
-The tilting-quadrotor diagram is the report's Figure 5::
+The tilting-quadrotor diagram is the report's Figure 5 (an optional StateNoise block sits
+between the plant's state and the NMPC when sensor noise is configured)::
 
     WaypointPlanner ─reference_horizon─> TiltQuadNmpc ─wrench─> VoliroAllocator
         ─rotor_speed_squared, tilt_angles─> RotorWrench ─wrench─> AerodynamicEffects
@@ -24,6 +25,7 @@ from tiltquad_drake.systems.aero_effects import AerodynamicEffects
 from tiltquad_drake.systems.planner import WaypointPlanner
 from tiltquad_drake.systems.rotor_wrench import RotorWrench
 from tiltquad_drake.systems.safety import SafetyMonitor
+from tiltquad_drake.systems.sensor_noise import StateNoise
 from tiltquad_drake.systems.tiltquad_plant import TiltQuadrotorPlant
 from tiltquad_drake.systems.voliro_allocator import VoliroAllocator
 from tiltquad_drake.systems.wind import WindDisturbance
@@ -55,7 +57,8 @@ def build_tilt_diagram(
     ``solver`` overrides the NMPC back end (tests inject failing solvers), ``nmpc_options``
     are extra keyword arguments of :class:`TiltQuadNmpc` (e.g. ``fail_on_steps``).
     """
-    vehicle = config.vehicle
+    vehicle = config.vehicle  # what the controller and allocator believe
+    actual = config.mismatch.apply(vehicle)  # what the simulated rotors and body are
     open_loop = config.open_loop
     ts = config.nmpc.sample_period_s
     builder = DiagramBuilder()
@@ -80,25 +83,30 @@ def build_tilt_diagram(
             max_tilt_rad=config.allocator.max_tilt_rad,
         ),
     )
-    rotors = add("rotor_wrench", RotorWrench(vehicle))
+    rotors = add("rotor_wrench", RotorWrench(actual))
     aero = add(
         "aero_effects",
         AerodynamicEffects(
-            vehicle,
+            actual,
             max_factor=config.aero.max_factor,
             ground_effect=config.aero.ground_effect,
             ceiling_effect=config.aero.ceiling_effect,
         ),
     )
-    plant = add("plant", TiltQuadrotorPlant(vehicle))
+    plant = add("plant", TiltQuadrotorPlant(actual))
     wind = add("wind", WindDisturbance(dataclasses.replace(config.wind, seed=seed)))
     tip = config.safety.tip_radius_m or vehicle.arm_length_m + vehicle.rotor_radius_m
     safety = add("safety", SafetyMonitor(config.safety, tip, room))
 
     connect = builder.Connect
     state = plant.GetOutputPort("state")
+    measured = state
+    if config.sensor_noise.enabled:
+        noise = add("sensor_noise", StateNoise(config.sensor_noise, seed))
+        connect(state, noise.GetInputPort("state"))
+        measured = noise.GetOutputPort("measured_state")
     if not open_loop:
-        connect(state, controller.GetInputPort("state"))
+        connect(measured, controller.GetInputPort("state"))
         connect(
             planner.GetOutputPort("reference_horizon"),
             controller.GetInputPort("reference_horizon"),
@@ -125,6 +133,8 @@ def build_tilt_diagram(
         "disturbance_force": wind.GetOutputPort("force"),
         "safety": safety.GetOutputPort("safety"),
     }
+    if measured is not state:
+        signals["measured_state"] = measured
     if not open_loop:
         signals["solver_stats"] = controller.GetOutputPort("solver_stats")
     loggers = {}

@@ -27,6 +27,7 @@ from tiltquad_drake.illumination.config import IlluminationScenario
 from tiltquad_drake.params import TiltQuadParams
 from tiltquad_drake.safety_config import SafetyConfig
 from tiltquad_drake.systems.planner import PlannerParams
+from tiltquad_drake.systems.sensor_noise import SensorNoiseConfig
 from tiltquad_drake.systems.wind import WindParams
 from tiltquad_drake.validation import require_in_range, require_length, require_positive
 
@@ -69,6 +70,38 @@ class AeroConfig:
 
 
 @dataclasses.dataclass
+class MismatchConfig:
+    """Model mismatch: the simulated plant's parameters scaled, the controller's left nominal.
+
+    ``mass_scale`` and ``inertia_scale`` scale the rigid body, ``thrust_coefficient_scale``
+    the rotors' c_f (and so the real thrust for a commanded rotor speed); the NMPC and the
+    allocator keep the nominal vehicle, as a real controller would.
+    """
+
+    mass_scale: float = 1.0
+    inertia_scale: float = 1.0
+    thrust_coefficient_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> Self:
+        for field in dataclasses.fields(self):
+            require_positive(field.name, getattr(self, field.name))
+        return self
+
+    def apply(self, vehicle: TiltQuadParams) -> TiltQuadParams:
+        """The plant's parameters: ``vehicle`` with the scales applied."""
+        return dataclasses.replace(
+            vehicle,
+            mass_kg=vehicle.mass_kg * self.mass_scale,
+            inertia_diagonal_kg_m2=[v * self.inertia_scale for v in vehicle.inertia_diagonal_kg_m2],
+            inertia_products_kg_m2=[v * self.inertia_scale for v in vehicle.inertia_products_kg_m2],
+            thrust_coefficient=vehicle.thrust_coefficient * self.thrust_coefficient_scale,
+        )
+
+
+@dataclasses.dataclass
 class TiltScenario:
     """Everything a tilting-quadrotor run needs besides name, seed and duration.
 
@@ -83,6 +116,8 @@ class TiltScenario:
     allocator: AllocatorConfig = dataclasses.field(default_factory=AllocatorConfig)
     aero: AeroConfig = dataclasses.field(default_factory=AeroConfig)
     safety: SafetyConfig = dataclasses.field(default_factory=SafetyConfig)
+    mismatch: MismatchConfig = dataclasses.field(default_factory=MismatchConfig)
+    sensor_noise: SensorNoiseConfig = dataclasses.field(default_factory=SensorNoiseConfig)
     # Initial position (m); None = the first waypoint. Initial attitude is identity, rest zero.
     initial_position_m: list[float] | None = None
     # True: a constant hover wrench instead of the NMPC (the open-loop demo).

@@ -5,10 +5,10 @@ Modes: ``none`` (zero), ``constant`` (``constant_force_n``, default [2.5, 2.5, 0
 0.2 N as in the report; the authors' code used 0.3 N). The Gaussian force is piecewise constant:
 sample k holds on [k·T, (k+1)·T), T = ``period_s`` (default the control period 0.025 s).
 
-**Randomness (decision).** Sample k is a pure function of (seed, k): entry k mod 4096 of block
-k // 4096 of standard normals drawn by ``numpy.random.default_rng(SeedSequence([seed, block]))``,
-times σ. It does not depend on the history of the run, so a context that is reset and simulated
-again, a second system with the same seed, or a run started later all see bit-identical forces.
+**Randomness (decision).** Sample k is a pure function of (seed, k)
+(:class:`~tiltquad_drake.random_sequence.NormalSequence`), times σ. It does not depend on the
+history of the run, so a context that is reset and simulated again, a second system with the
+same seed, or a run started later all see bit-identical forces.
 (Drake's ``RandomSource`` also draws seeded piecewise-constant samples, but its sequence lives in
 the context's random state and is tied to the ``SetRandomContext`` generator; a pure function of
 k is simpler to reproduce and to plot without simulating.) The sample is held in discrete state,
@@ -24,6 +24,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from tiltquad_drake.errors import ConfigError
+from tiltquad_drake.random_sequence import NormalSequence
 from tiltquad_drake.validation import (
     require_choice,
     require_length,
@@ -32,7 +33,6 @@ from tiltquad_drake.validation import (
 )
 
 WIND_MODES = ("none", "constant", "gaussian")
-_BLOCK = 4096  # samples per pre-drawn block of standard normals
 
 
 @dataclasses.dataclass
@@ -94,7 +94,7 @@ class WindDisturbance(LeafSystem):
         self._sigma = float(params.sigma_n)
         self._seed = int(params.seed)
         self._constant = np.asarray(params.constant_force_n, dtype=float).copy()
-        self._blocks: dict[int, np.ndarray] = {}
+        self._normals = NormalSequence(self._seed, 3)
         if self._mode == "gaussian":
             self._xd = self.DeclareDiscreteState(self.sample(0))
             self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
@@ -108,21 +108,9 @@ class WindDisturbance(LeafSystem):
         """The parameters (treat as read-only)."""
         return self._params
 
-    def _block(self, b: int) -> np.ndarray:
-        block = self._blocks.get(b)
-        if block is None:
-            rng = np.random.default_rng(np.random.SeedSequence([self._seed, b]))
-            block = rng.standard_normal((_BLOCK, 3))
-            block.flags.writeable = False
-            self._blocks[b] = block
-        return block
-
     def sample(self, k: int) -> np.ndarray:
         """Gaussian sample k (N), held on [k·T, (k+1)·T); independent of the mode."""
-        k = int(k)
-        if k < 0:
-            raise ConfigError(f"sample index must be >= 0, got {k}")
-        return self._sigma * self._block(k // _BLOCK)[k % _BLOCK]
+        return self._sigma * self._normals[k]
 
     def sample_index(self, times: float | np.ndarray) -> np.ndarray:
         """Index of the period containing each time (s): floor(t/T), clipped at 0."""
@@ -138,12 +126,7 @@ class WindDisturbance(LeafSystem):
         elif self._mode == "constant":
             out = np.tile(self._constant, (flat.size, 1))
         else:
-            k = self.sample_index(flat)
-            out = np.empty((flat.size, 3))
-            blocks = k // _BLOCK
-            for b in np.unique(blocks):
-                sel = blocks == b
-                out[sel] = self._sigma * self._block(int(b))[k[sel] % _BLOCK]
+            out = self._sigma * self._normals.take(self.sample_index(flat))
         return out[0] if t.ndim == 0 else out
 
     # ---- events and Calc methods ------------------------------------------------------------
