@@ -63,3 +63,18 @@ def test_live_view_marks_a_collision() -> None:
     assert _visible(meshcat, "/hit/collision/marker")
     assert _visible(meshcat, "/hit/collision/obstacle")
     np.testing.assert_allclose(_matrix(meshcat, "/hit/collision/marker")[:3, 3], state[0:3])
+
+
+def test_recording_after_live_view_clears_the_live_trail(tmp_path) -> None:
+    from tiltquad_drake.viz.synthetic_log import synthetic_tilt_log
+    from tiltquad_drake.viz.tilt_animation import publish_run
+
+    meshcat = make_meshcat()
+    state = np.zeros(13)
+    state[0:3], state[6] = [5.0, 5.5, 2.5], 1.0
+    _run(meshcat, state, np.full(4, np.pi), [0.4, 0.0, 0.1], "/tiltquad")
+    assert len(meshcat._GetPackedObject("/tiltquad/trail")) > 0
+    signals, meta = synthetic_tilt_log(duration_s=1.0)
+    publish_run(meshcat, signals, meta, html_path=tmp_path / "replay.html")
+    assert len(meshcat._GetPackedObject("/tiltquad/trail")) == 0  # the whole live path is gone
+    assert meshcat.HasPath("/tiltquad/trail/seg_000")  # replaced by the timed pieces

@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
@@ -160,9 +161,13 @@ def write_tilt_replay(
     path: str | os.PathLike[str],
     meshcat: Meshcat | None = None,
     **options: object,
-) -> str:
-    """Record a tilting-quadrotor log and write its ``replay.html``; see
-    :func:`tiltquad_drake.viz.tilt_animation.publish_run` for ``options``."""
+) -> Path:
+    """Record a tilting-quadrotor log and write its ``replay.html``; return its path.
+
+    ``meshcat`` None starts a short-lived loopback server (pydrake has no server-less Meshcat).
+    See :func:`tiltquad_drake.viz.tilt_animation.publish_run` for ``options``.
+    """
     from tiltquad_drake.viz.tilt_animation import publish_run
 
-    return publish_run(meshcat, log, meta, html_path=path, **options).html_path
+    publish_run(meshcat, log, meta, html_path=path, **options)
+    return Path(path)

@@ -86,8 +86,11 @@ class TiltQuadScene:
         waypoints_m: np.ndarray | None = None,
     ) -> None:
         """Draw room, target, the reference path (N × 3, m) and waypoints (K × 3, m), and both
-        drones (normal shown). Replaces whatever was at these paths."""
+        drones (normal shown). Replaces whatever was at these paths; clears trail and
+        collision marks."""
         mc = self.meshcat
+        for stale in (self.trail_path, f"{self.prefix}/collision", self.waypoints_path):
+            mc.Delete(stale)  # left by an earlier run (e.g. the live view) in this Meshcat
         mc.SetProperty("/Grid", "visible", False)  # it would z-fight with the floor at z = 0
         add_room(mc, self.room, self.room_path, self.room_look)
         add_target(mc, self.target_path, self.room.target_m, self.room_look)
