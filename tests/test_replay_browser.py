@@ -31,6 +31,7 @@ ARGS = [
     "--disable-component-update",
     "--no-first-run",
     "--disable-sync",
+    "--enable-unsafe-swiftshader",  # software WebGL, with no GPU, in newer Chromium too
 ]
 
 pytestmark = pytest.mark.skipif(
