@@ -11,9 +11,11 @@ rotor frame, body frame FLU/ENU-like with z up):
   vector of arm i. So α_i is a right-handed rotation of rotor i about its own arm, pointing out.
   Hovering needs f_z = +m g, hence α_i ≈ ±π (the rotor frame flipped): the disc is drawn with a
   hub on its thrust side so the flip and the tilt are both visible.
-- Note for the dynamics: the τ_z lever terms of rotors 2 and 4 (−l c_f s_2, −l c_f s_4) have the
-  opposite sign of r × f for these positions (and so do the c_m s terms of τ_x); the viewer
-  only needs positions and thrust axes, which the force rows and the τ_x/τ_y lever terms fix.
+- Note for the dynamics (not used here): with rotors 2, 4 spinning opposite to 1, 3 (the
+  alternating c_m c_i of τ_z), r × f plus drag along the thrust axis reproduces every term of
+  (4) except, for rotors 2 and 4, the τ_z lever terms −l c_f s_i and the τ_x terms c_m s_i,
+  whose signs are flipped. The viewer needs only positions and thrust axes, which the force
+  rows and the τ_x/τ_y lever terms fix unambiguously.
 
 Scene layout under the drone's ``path``: ``body``, ``arm_1..4``, ``rotor_1..4/{disc,hub}``.
 The caller sets the drone pose at ``path`` and each rotor's :func:`rotor_transforms` at
