@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+from pydrake.geometry import Meshcat
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
 
@@ -50,12 +52,14 @@ def build_tilt_diagram(
     room: Room = DEFAULT_ROOM,
     solver: OcpSolver | None = None,
     nmpc_options: dict | None = None,
+    meshcat: Meshcat | None = None,
 ) -> TiltDiagram:
     """Build the closed loop of the report's Figure 5 for ``config``.
 
     ``config.open_loop`` replaces the NMPC by a constant hover wrench (the open-loop demo).
     ``solver`` overrides the NMPC back end (tests inject failing solvers), ``nmpc_options``
     are extra keyword arguments of :class:`TiltQuadNmpc` (e.g. ``fail_on_steps``).
+    ``meshcat`` adds a live view of the flight (``viz.live_view.DroneLiveView``).
     """
     vehicle = config.vehicle  # what the controller and allocator believe
     actual = config.mismatch.apply(vehicle)  # what the simulated rotors and body are
@@ -120,6 +124,22 @@ def build_tilt_diagram(
     connect(aero.GetOutputPort("wrench"), plant.GetInputPort("wrench"))
     connect(wind.GetOutputPort("force"), plant.GetInputPort("disturbance_force"))
     connect(state, safety.GetInputPort("state"))
+
+    if meshcat is not None:
+        from tiltquad_drake.viz.live_view import DroneLiveView
+
+        view = add(
+            "live_view",
+            DroneLiveView(
+                meshcat,
+                room,
+                reference_m=planner.positions_m,
+                waypoints_m=np.asarray(config.planner.waypoints_m, float),
+            ),
+        )
+        connect(state, view.GetInputPort("state"))
+        connect(allocator.GetOutputPort("tilt_angles"), view.GetInputPort("tilt_angles"))
+        connect(safety.GetOutputPort("safety"), view.GetInputPort("safety"))
 
     signals = {
         "state": state,

@@ -153,7 +153,7 @@ def run_tilt(
     tilt = scenario.tilt
     duration = scenario.simulation_duration if duration_s is None else duration_s
     built, log, facts = simulate_tilt(
-        scenario, duration_s=duration, progress=progress, **build_options
+        scenario, duration_s=duration, progress=progress, meshcat=meshcat, **build_options
     )
     solve_time = log["solver_stats"][:, 0].copy()
     log["solver_stats"][:, 0] = 0.0  # wall clock: kept in timing.npz so the log is reproducible
