@@ -156,7 +156,11 @@ def random_qp(rng: np.random.Generator, n: int = 30, m: int = 15):
 
 
 def test_dense_active_set_is_exact_or_gives_up(params: TiltQuadParams) -> None:
-    """On random QPs with many active rows: certified answers equal Clarabel's; else a code < 0."""
+    """On random QPs with many active rows: certified answers equal Clarabel's; else a code < 0.
+
+    A warm start with the true active set needs one equality-constrained solve; a wrong warm
+    start (random rows) still ends at the same certified optimum.
+    """
     rng = np.random.default_rng(7)
     solved = 0
     for _ in range(40):
@@ -168,12 +172,20 @@ def test_dense_active_set_is_exact_or_gives_up(params: TiltQuadParams) -> None:
         prog.AddQuadraticCost(H, g, v, is_convex=True)
         prog.AddLinearConstraint(C, lo, hi, v)
         ref = ClarabelSolver().Solve(prog, None, tight_clarabel()).GetSolution(v)
-        if code >= 0:
-            solved += 1
-            np.testing.assert_allclose(du, ref, atol=1e-6)
-            assert np.all(mu >= 0)
-        else:
+        if code < 0:
             assert code in (cq.NOT_CONVERGED, cq.DEGENERATE, cq.NOT_CERTIFIED)
+            continue
+        solved += 1
+        np.testing.assert_allclose(du, ref, atol=1e-6)
+        assert np.all(mu >= 0)
+        if code == cq.ACTIVE_SET:
+            warm = side.copy()
+            again = cq.solve_dense_qp(H, g, C, lo, hi, 30, du, mu, side)
+            assert again == (cq.ACTIVE_SET, 2)
+            np.testing.assert_array_equal(side, warm)
+        side[:] = rng.choice([-1, 0, 1], 15)
+        if cq.solve_dense_qp(H, g, C, lo, hi, 30, du, mu, side)[0] >= 0:
+            np.testing.assert_allclose(du, ref, atol=1e-6)
     assert solved >= 30
 
 

@@ -7,13 +7,15 @@ increments δU = U − Ū only (30 variables for N = 5):
     min ½ δUᵀ H δU + gᵀ δU   s.t.   lower ≤ C δU ≤ upper     (3N position rows of x_1..x_N)
 
 with x_{k+1} = s_{k+1} + Σ_{j≤k} G_kj δu_j (s the free response at δU = 0). The cost is the OCP's
-divided by 2; H ⪰ R + Rd-banded part is positive definite whenever R or Rd is.
+divided by 2. H ⪰ R̄ + Dᵀ R̄d D with D the (invertible) input-difference operator, so H is
+positive definite whenever R or Rd is.
 
 **Exact shortcut.** The unconstrained minimiser is one Cholesky solve. When it violates no row it
 is the QP's solution (KKT: stationarity, primal feasibility, zero multipliers), certified here.
-Otherwise a primal active-set pass starts from the violated rows, solves the equality-constrained
-QP through the same Cholesky factor (range-space method: M = A_W H⁻¹ A_Wᵀ), drops rows with
-negative multipliers and adds violated ones; it returns only a KKT-certified point and gives up
+Otherwise an active-set pass, warm-started from the previous step's active set (without one,
+from the most violated row), solves the equality-constrained QP through the same Cholesky
+factor (range-space method: M = A_W H⁻¹ A_Wᵀ), drops the row with the most negative multiplier
+or adds the most violated one, and repeats; it returns only a KKT-certified point and gives up
 after a few iterations (the caller then falls back to a general QP solver).
 
 All in numba: on 30×30 matrices NumPy's per-call overhead, not arithmetic, would dominate, and
@@ -176,21 +178,31 @@ def _backward(L, y, x, n):  # noqa: ANN001 - numba kernel
 
 
 @numba.njit(cache=True)
-def _mark_violations(C, lo, hi, du, side):  # noqa: ANN001 - numba kernel
-    """Set side = +1 (upper) / −1 (lower) on violated rows not yet in the working set."""
-    count = 0
+def _add_most_violated(C, lo, hi, du, side):  # noqa: ANN001 - numba kernel
+    """Put the most violated row outside the working set into it; return how many are violated.
+
+    One row at a time: the z rows of all stages are often violated together while only the
+    last one binds, and adding them all would cost one iteration per row to drop again.
+    """
+    count, best, best_side, worst = 0, -1, 0, 0.0
     for row in range(C.shape[0]):
         if side[row] != 0:
             continue
         v = 0.0
         for j in range(du.shape[0]):
             v += C[row, j] * du[j]
-        if v > hi[row] + FEASIBILITY_TOL_M * (1.0 + abs(hi[row])):
-            side[row] = 1
+        over = v - hi[row]
+        under = lo[row] - v
+        if over > FEASIBILITY_TOL_M * (1.0 + abs(hi[row])):
             count += 1
-        elif v < lo[row] - FEASIBILITY_TOL_M * (1.0 + abs(lo[row])):
-            side[row] = -1
+            if over > worst:
+                best, best_side, worst = row, 1, over
+        elif under > FEASIBILITY_TOL_M * (1.0 + abs(lo[row])):
             count += 1
+            if under > worst:
+                best, best_side, worst = row, -1, under
+    if best >= 0:
+        side[best] = best_side
     return count
 
 
@@ -219,9 +231,11 @@ def _stationary(H, g, C, du, mu, side):  # noqa: ANN001 - numba kernel
 def solve_dense_qp(H, g, C, lo, hi, max_iterations, du, mu, side):  # noqa: ANN001, ANN201
     """Solve the condensed QP exactly; return (outcome code, linear solves used).
 
-    Writes δU into ``du``, multipliers (≥ 0, one per row) into ``mu`` and the active side of
-    each row (+1 upper, −1 lower, 0 inactive) into ``side``. A negative code means no certified
-    solution: the caller must fall back.
+    On entry ``side`` is the warm-start working set (the previous call's active set, or zeros):
+    +1 upper, −1 lower, 0 inactive per row; it is used only when the unconstrained minimiser is
+    infeasible (else the minimiser's most violated row starts the pass). On exit: δU in ``du``,
+    multipliers (≥ 0, one per row) in ``mu``, the active set in ``side``. A negative code means
+    no certified solution: the caller must fall back.
     """
     n = H.shape[0]
     nc = C.shape[0]
@@ -240,12 +254,22 @@ def solve_dense_qp(H, g, C, lo, hi, max_iterations, du, mu, side):  # noqa: ANN0
     _forward(L, y, y, n)
     _backward(L, y, u0, n)
     mu[:] = 0.0
+    warm = side.copy()
     side[:] = 0
     du[:] = u0
-    if _mark_violations(C, lo, hi, u0, side) == 0:
+    if _add_most_violated(C, lo, hi, u0, side) == 0:
         if _stationary(H, g, C, du, mu, side):
             return SHORTCUT, 1
         return NOT_CERTIFIED, 1
+    # Warm start: the previous active set if it has a usable row, else the most violated row.
+    warm_rows = 0
+    for row in range(nc):
+        if warm[row] != 0 and np.isfinite(hi[row] if warm[row] > 0 else lo[row]):
+            warm_rows += 1
+    if warm_rows > 0:
+        for row in range(nc):
+            usable = warm[row] != 0 and np.isfinite(hi[row] if warm[row] > 0 else lo[row])
+            side[row] = warm[row] if usable else 0
     work = np.empty(nc, np.int64)
     Y = np.empty((nc, n))  # rows: L⁻¹ a_w for the working rows a_w = side·C_w
     M = np.empty((nc, nc))
@@ -300,7 +324,7 @@ def solve_dense_qp(H, g, C, lo, hi, max_iterations, du, mu, side):  # noqa: ANN0
         if worst >= 0:
             side[work[worst]] = 0
             continue
-        if _mark_violations(C, lo, hi, du, side) > 0:
+        if _add_most_violated(C, lo, hi, du, side) > 0:
             continue
         mu[:] = 0.0
         for c in range(m):
