@@ -343,6 +343,7 @@ def test_failures_are_reported_not_raised(params: TiltQuadParams, backend: str) 
     np.testing.assert_array_equal(res.inputs, U)  # the warm start comes back
     res = solver.solve(x0, refs[:2], u_prev, U, X)  # wrong shape: caught
     assert not res.success and res.status == STATUS_EXCEPTION
+    assert "shapes" in solver.last_error
     assert solver.path_counts["failed"] == 2
 
     forced = make_solver(params, backend, max_iterations=0)
@@ -355,3 +356,15 @@ def test_failures_are_reported_not_raised(params: TiltQuadParams, backend: str) 
     config.position_upper_m = [10.0, 10.0, 2.0]
     res = RtiSolver(config, params).solve(x0, refs, u_prev, U, X)
     assert not res.success and res.status == STATUS_FAILED
+
+
+def test_condensed_falls_back_to_osqp_when_active_set_gives_up(params: TiltQuadParams) -> None:
+    x0, refs, u_prev = step_problem(params, low=True)
+    exact = make_solver(params)
+    U, X = initial_plan(exact.data, x0, u_prev)
+    expected = exact.solve(x0, refs, u_prev, U, X)
+    config = NmpcConfig(solver="rti", rti_qp_solver="condensed")
+    impatient = RtiSolver(config, params, max_active_set_iterations=0)
+    res = impatient.solve(x0, refs, u_prev, U, X)
+    assert res.success and impatient.last_path == "fallback"
+    np.testing.assert_allclose(res.inputs, expected.inputs, atol=1e-3)

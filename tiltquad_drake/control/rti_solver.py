@@ -56,8 +56,9 @@ class RtiSolver:
     """One RTI step per :meth:`solve` (implements :class:`~.solvers.OcpSolver`).
 
     ``qp_tolerance``: OSQP's eps_abs/eps_rel. ``max_active_set_iterations``: working-set changes
-    the dense solver may try before falling back. After each call, ``last_path`` names the path
-    taken (one of :data:`PATHS`) and ``path_counts`` counts them.
+    the dense solver may try before falling back to the QP program. After each call,
+    ``last_path`` names the path taken (one of :data:`PATHS`), ``path_counts`` counts them, and
+    ``last_error`` holds the repr of the exception behind a ``STATUS_EXCEPTION`` ('' otherwise).
     """
 
     def __init__(
@@ -100,6 +101,7 @@ class RtiSolver:
         self._program = CondensedQpProgram(nv, nc, program_solver, qp_tolerance)
         self.path_counts = dict.fromkeys(PATHS, 0)
         self.last_path = ""
+        self.last_error = ""
 
     @property
     def data(self) -> OcpData:
@@ -116,9 +118,11 @@ class RtiSolver:
     ) -> SolveResult:
         """One RTI step; never raises (failures come back as ``success=False``)."""
         start = time.perf_counter()
+        self.last_error = ""
         try:
             result = self._iterate(x0, references, previous_input, warm_inputs, warm_states)
-        except Exception:  # the OcpSolver contract: report, never raise
+        except Exception as exc:  # the OcpSolver contract: report, never raise
+            self.last_error = repr(exc)
             result = self._failure(STATUS_EXCEPTION, warm_inputs, warm_states)
         result.solve_time_s = time.perf_counter() - start
         limit = self._config.time_limit_s
