@@ -1,0 +1,164 @@
+"""Metrics of one illumination run, computed from its log arrays (see :mod:`.run`).
+
+Logs are sampled every controller period Ts, each sample taken just before that instant's MPC
+update, so ``u[k]`` is the input applied on [t_{k−1}, t_k) and ``solver_stats[k]`` describes the
+solve at t_{k−1}. Definitions:
+
+- settling time of u_i: u_final is the mean over the last second; the band is ±2 % of the
+  largest deviation from u_final; the settling time is the end of the last interval outside it.
+- control effort: Σ ‖u − u_hover‖² Ts (N²·s, torques in N·m counted as they are).
+- overshoot of x, y, z: how far the position passes the follow reference against the sign of
+  the initial error (m; the largest |error| if the run starts on the reference).
+- constraint violations: relative amounts (0 = satisfied) of the constraints the mode enforces,
+  on the nonlinear plant at every sample; ``illumination_violation_max`` checks E ≥ E0 and
+  ‖spot − vehicle‖ ≤ ld_max for every mode.
+- spot speed / jerk: RMS of the first / third time derivative of the spot relative to the
+  vehicle (finite differences), the paper's "smooth illumination centre".
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tiltquad_drake.illumination.config import IlluminationScenario
+from tiltquad_drake.illumination.constraints import paper_bounds
+from tiltquad_drake.illumination.illumination_mpc import STATS_FIELDS, TIMING_FIELDS
+
+UNITS = {
+    "u1_settling_time": "s",
+    "u4_settling_time": "s",
+    "control_effort": "N^2 s (torques N m)",
+    "max_height": "m",
+    "height_bound": "m",
+    "max_pitch": "rad",
+    "pitch_bound": "rad",
+    "max_roll": "rad",
+    "max_off_nadir": "rad",
+    "constraint_violation_max": "relative",
+    "illumination_violation_max": "relative",
+    "spot_ahead_min": "m",
+    "spot_ahead_max": "m",
+    "spot_ahead_final": "m",
+    "spot_distance_max": "m",
+    "spot_speed_rms": "m/s",
+    "spot_jerk_rms": "m/s^3",
+    "illuminance_min": "lx",
+    "solve_time_ms": "ms",
+    "step_time_ms": "ms",
+    "wall_time_s": "s",
+    "overshoot": "m",
+    "position_error_final": "m",
+    "yaw_final": "rad",
+    "min_height": "m",
+}
+
+
+def settling_time(t: np.ndarray, u: np.ndarray, band_fraction: float = 0.02) -> float:
+    """End of the last sample interval outside ±band·max|u − u_final| (see module docstring)."""
+    last = t >= t[-1] - 1.0
+    final = float(np.mean(u[last]))
+    dev = np.abs(u - final)
+    band = band_fraction * float(dev.max())
+    outside = np.nonzero(dev > max(band, 1e-12))[0]
+    return float(t[outside[-1]]) if outside.size else 0.0
+
+
+def _percentiles_ms(values_s: np.ndarray) -> dict:
+    v = np.asarray(values_s, dtype=float) * 1e3
+    if v.size == 0:
+        return {"median": None, "p95": None, "max": None}
+    return {
+        "median": float(np.median(v)),
+        "p95": float(np.percentile(v, 95)),
+        "max": float(v.max()),
+    }
+
+
+def _overshoot(error: np.ndarray) -> float:
+    e0 = error[0]
+    if abs(e0) < 1e-2:
+        return float(np.max(np.abs(error)))
+    return float(max(0.0, np.max(-math.copysign(1.0, e0) * error)))
+
+
+def _rms_derivative(t: np.ndarray, y: np.ndarray, order: int) -> float:
+    d = y
+    for _ in range(order):
+        d = np.diff(d, axis=0) / np.diff(t)[: len(d) - 1, None]
+    return float(np.sqrt(np.mean(np.sum(d * d, axis=1)))) if len(d) else 0.0
+
+
+def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) -> dict:
+    """All metrics of a run; keys as listed in issue 5 (plus a few more), ``units`` included."""
+    t, x, u = log["time"], log["state"], log["u"]
+    ref, pose = log["reference"], log["vehicle_pose"]
+    stats, timing = log["solver_stats"], log["timing"]
+    mode, lamp, task = config.mpc.mode, config.lamp, config.task
+    quad, mpc = config.quadrotor, config.mpc
+    applied = slice(1, None)  # u[0] is the initial value, applied over no interval
+    du = u[applied] - quad.hover_input()
+    effort = float(np.sum(du * du) * mpc.period_s)
+    err = x[:, [0, 2, 4]] - ref[:, [0, 2, 4]]
+    illum = log["illuminance"]
+    spot_rel = log["spot"][:, :2] - pose[:, :2]
+    spot_dist = np.linalg.norm(spot_rel, axis=1)
+    E0, ld = task.min_illuminance_lx, task.max_illumination_distance_m
+    illum_viol = np.maximum.reduce([np.zeros_like(illum), (E0 - illum) / E0, (spot_dist - ld) / ld])
+    u_lo, u_hi = mpc.input_bounds(quad.hover_input())
+    span = u_hi - u_lo
+    viol = [
+        np.max(np.maximum(0.0, np.maximum(u_lo - u[applied], u[applied] - u_hi) / span), axis=1)
+    ]
+    height_bound = pitch_bound = None
+    if mode == "paper":
+        pb = paper_bounds(task, lamp, warn=False)
+        height_bound, pitch_bound = pb.height_max_m, pb.pitch_max_rad
+        viol.append(np.maximum(0.0, (x[applied, 4] - height_bound) / height_bound))
+        viol.append(np.maximum(0.0, (np.abs(x[applied, 8]) - pitch_bound) / pitch_bound))
+    elif mode == "exact":
+        height_bound = math.sqrt(lamp.intensity_cd / E0)
+        viol.append(illum_viol[applied])
+    s_idx = {name: i for i, name in enumerate(STATS_FIELDS)}
+    ran = stats[applied]
+    iters = ran[:, s_idx["iterations"]]
+    solved = iters > 0
+    return {
+        "mode": mode,
+        "completed": bool(log.get("completed", True)),
+        "u1_settling_time": settling_time(t[applied], u[applied, 0]),
+        "u4_settling_time": settling_time(t[applied], u[applied, 3]),
+        "control_effort": effort,
+        "thrust_effort": float(np.sum(du[:, 0] ** 2) * mpc.period_s),
+        "torque_effort": float(np.sum(du[:, 1:] ** 2) * mpc.period_s),
+        "overshoot": {axis: _overshoot(err[:, i]) for i, axis in enumerate("xyz")},
+        "position_error_final": float(np.linalg.norm(err[-1])),
+        "yaw_final": float(x[-1, 10]),
+        "max_height": float(x[:, 4].max()),
+        "min_height": float(x[:, 4].min()),
+        "height_bound": height_bound,
+        "height_bound_illuminance": math.sqrt(lamp.intensity_cd / E0),
+        "max_pitch": float(np.abs(x[:, 8]).max()),
+        "pitch_bound": pitch_bound,
+        "max_roll": float(np.abs(x[:, 6]).max()),
+        "max_off_nadir": float(log["off_nadir_angle"].max()),
+        "constraint_violation_max": float(max(np.max(v) for v in viol)),
+        "illumination_violation_max": float(illum_viol.max()),
+        "spot_ahead_min": float(log["spot_offset"][:, 0].min()),
+        "spot_ahead_max": float(log["spot_offset"][:, 0].max()),
+        "spot_ahead_final": float(log["spot_offset"][-1, 0]),
+        "spot_distance_max": float(spot_dist.max()),
+        "spot_speed_rms": _rms_derivative(t, spot_rel, 1),
+        "spot_jerk_rms": _rms_derivative(t, spot_rel, 3),
+        "illuminance_min": float(illum.min()),
+        "illuminance_final": float(illum[-1]),
+        "solve_time_ms": _percentiles_ms(timing[applied][solved, TIMING_FIELDS.index("qp_wall_s")]),
+        "step_time_ms": _percentiles_ms(
+            timing[applied][solved, TIMING_FIELDS.index("step_wall_s")]
+        ),
+        "qp_iterations_median": float(np.median(iters[solved])) if solved.any() else None,
+        "softened_steps": int(ran[:, s_idx["softened"]].sum()),
+        "solver_failures": int(ran[-1, s_idx["failures"]]) if len(ran) else 0,
+        "units": UNITS,
+    }
