@@ -13,6 +13,7 @@ Outputs in the run folder (each written atomically):
 from __future__ import annotations
 
 import dataclasses
+import gc
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -101,9 +102,16 @@ def simulate_tilt(
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)
+    # A full garbage collection over pydrake's ~10⁵ tracked objects stalls a control step by
+    # ~30 ms; nothing built so far is garbage, so move it out of the collector's reach.
+    gc.collect()
+    gc.freeze()
     start = time.perf_counter()
-    simulator.Initialize()
-    simulator.AdvanceTo(duration)
+    try:
+        simulator.Initialize()
+        simulator.AdvanceTo(duration)
+    finally:
+        gc.unfreeze()
     wall = time.perf_counter() - start
     if progress is not None:
         progress(root.get_time())
