@@ -1,0 +1,190 @@
+"""Run a campaign on Dask (or in this process), skipping what is stored, storing as it goes.
+
+- ``scheduler=None``: a ``LocalCluster`` of ``workers`` processes (default: this machine's
+  cores), one thread each, with the BLAS/OpenMP thread variables set to 1 before each worker
+  starts (one simulation per core; a threaded BLAS on 13×13 matrices only adds contention).
+- ``scheduler="tcp://HOST:PORT"``: the same tasks on an existing cluster. Its workers need this
+  package installed; they share nothing else with the client (records come back as results).
+- ``workers=0``: no Dask, the runs one after another in this process (debugging, tests).
+
+Each finished run is written at once (:class:`.store.RunStore`), so an interrupted campaign
+loses at most the runs in flight, and a re-run executes only the runs not stored yet. Identical
+variations (same content key) run once. A failed run (an exception in the simulation, or a
+worker that died) is stored as ``failed`` with its error, type and seed; the campaign goes on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime
+import logging
+import os
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from tiltquad_drake.campaign.record import THREAD_VARIABLES, failure_record, run_spec
+from tiltquad_drake.campaign.spec import Campaign, RunSpec
+from tiltquad_drake.campaign.store import RunStore
+
+#: progress(done, total, record): called once before the first run (record None) and after each.
+Progress = Callable[[int, int, dict[str, Any] | None], None]
+
+
+@dataclasses.dataclass
+class Execution:
+    """What one call of :func:`run_campaign` did (also written to ``execution.json``)."""
+
+    campaign: str
+    runs: int  # runs in the campaign (identical variations counted each)
+    unique_runs: int
+    skipped: int  # already stored
+    executed: int
+    failed: int  # of the executed
+    workers: int  # 0 = in this process
+    scheduler: str
+    wall_time_s: float  # from the first submission to the last result
+    startup_s: float  # starting or connecting to the cluster
+    run_time_sum_s: float  # Σ of the executed runs' own wall times
+    worker_ids: list[str]
+    started: str
+
+    @property
+    def runs_per_minute(self) -> float | None:
+        return (
+            60.0 * self.executed / self.wall_time_s if self.executed and self.wall_time_s else None
+        )
+
+    @property
+    def concurrency(self) -> float | None:
+        """Σ run time / wall time: how many runs were in progress on average (≤ workers)."""
+        return (
+            self.run_time_sum_s / self.wall_time_s if self.executed and self.wall_time_s else None
+        )
+
+
+def run_campaign(
+    campaign: Campaign,
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    progress: Progress | None = None,
+    retry_failed: bool = False,
+    keep_logs: bool = False,
+) -> Execution:
+    """Execute the runs of ``campaign`` not yet stored in ``out_dir``; return what was done.
+
+    ``client`` (a ``distributed.Client``) overrides ``workers``/``scheduler``: tests share one.
+    ``retry_failed`` runs stored failures again; ``keep_logs`` stores each run's ``log.npz``.
+    """
+    if workers is not None and (not isinstance(workers, int) or workers < 0):
+        from tiltquad_drake.errors import ConfigError
+
+        raise ConfigError(f"workers must be an integer >= 0, got {workers!r}")
+    store = RunStore(out_dir)
+    store.write_manifest(campaign)
+    first: dict[str, RunSpec] = {}
+    for spec in campaign.runs:
+        first.setdefault(spec.key, spec)
+    pending = [s for k, s in first.items() if not store.stored(k, retry_failed=retry_failed)]
+    total = len(first)
+    done = total - len(pending)
+    started = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    opened = time.perf_counter()
+    start = opened
+    records: list[dict[str, Any]] = []
+    if progress is not None:
+        progress(done, total, None)
+
+    def finish(spec: RunSpec, record: dict[str, Any]) -> None:
+        nonlocal done
+        store.write(record, spec.scenario)
+        records.append(record)
+        done += 1
+        if progress is not None:
+            progress(done, total, record)
+
+    if client is None and workers == 0 and scheduler is None:
+        n_workers, address = 0, "in-process"
+        for spec in pending:
+            finish(spec, run_spec(spec, keep_logs))
+        end = time.perf_counter()
+    else:
+        with _client(client, workers, scheduler) as active:
+            start = time.perf_counter()  # throughput excludes the cluster's start-up
+            n_workers = len(active.scheduler_info().get("workers", {}))
+            address = str(active.scheduler.address)
+            _run_on(active, pending, keep_logs, finish)
+            end = time.perf_counter()
+    execution = Execution(
+        campaign=campaign.name,
+        runs=len(campaign.runs),
+        unique_runs=total,
+        skipped=total - len(pending),
+        executed=len(records),
+        failed=sum(r["status"] != "ok" for r in records),
+        workers=n_workers,
+        scheduler=address,
+        wall_time_s=end - start,
+        startup_s=start - opened,
+        run_time_sum_s=sum(r.get("run_wall_time_s") or 0.0 for r in records),
+        worker_ids=sorted({r["worker"] for r in records if r.get("worker")}),
+        started=started,
+    )
+    facts = dataclasses.asdict(execution)
+    facts.update(runs_per_minute=execution.runs_per_minute, concurrency=execution.concurrency)
+    store.write_execution(facts)
+    return execution
+
+
+def _run_on(
+    client: Any,
+    pending: list[RunSpec],
+    keep_logs: bool,
+    finish: Callable[[RunSpec, dict[str, Any]], None],
+) -> None:
+    from distributed import as_completed
+
+    futures = {
+        client.submit(run_spec, spec, keep_logs, key=f"campaign-run-{spec.key}", pure=False): spec
+        for spec in pending
+    }
+    try:
+        for future in as_completed(futures):
+            spec = futures.pop(future)
+            try:
+                record = future.result()
+            except Exception as exc:  # the task itself died (worker killed, unpicklable, ...)
+                record = failure_record(spec, exc)
+            finish(spec, record)
+            future.release()
+    finally:
+        for future in futures:  # interrupted: do not leave work queued on a shared cluster
+            future.cancel()
+
+
+@contextlib.contextmanager
+def _client(client: Any, workers: int | None, scheduler: str | None) -> Iterator[Any]:
+    if client is not None:
+        yield client
+        return
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        with Client(scheduler, timeout="30s") as remote:
+            yield remote
+        return
+    cluster = LocalCluster(
+        n_workers=workers or os.cpu_count() or 1,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",  # any free port: others may run a cluster here too
+        silence_logs=logging.ERROR,
+        env={name: "1" for name in THREAD_VARIABLES},
+    )
+    with cluster, Client(cluster) as local:
+        yield local

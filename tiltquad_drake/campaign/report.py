@@ -1,0 +1,190 @@
+"""The campaign report: ``report.md`` with its PNG figures, from the results table.
+
+Files (in the campaign folder): ``report.md``; ``hist_errors.png`` (one histogram per error
+measure, successes and failures stacked); ``hist_solve_time.png`` (per-run median and p95 solve
+times); ``scatter_error_vs_mismatch.png`` (tilt: max position error against the mass, inertia
+and c_f scales); ``scatter_error_vs_parameters.png`` (the error against every other numeric
+parameter the campaign varies). A figure whose data is empty is not written.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from tiltquad_drake.campaign.results import ERROR_COLUMNS, PARAMETERS  # noqa: E402
+from tiltquad_drake.io import save_figure_atomic, write_text_atomic  # noqa: E402
+
+MISMATCH = {"mass_scale": "mass scale", "inertia_scale": "inertia scale", "cf_scale": "c_f scale"}
+ERROR_COLUMNS_ALL = {k: v for cols in ERROR_COLUMNS.values() for k, v in cols.items()}
+SCATTER_Y = {"tilt": "position_error_max_m", "illumination": "position_error_final_m"}
+
+
+def write_report(
+    out_dir: str | Path,
+    rows: list[dict[str, Any]],
+    summary: dict[str, Any],
+    *,
+    title: str,
+    description: str = "",
+    execution: dict[str, Any] | None = None,
+) -> list[Path]:
+    """Write the figures and ``report.md`` into ``out_dir``; return the files written."""
+    out = Path(out_dir)
+    kind = summary["kind"]
+    ok = [r for r in rows if r["status"] == "ok"]
+    figures = [
+        _histograms(ok, kind, out / "hist_errors.png", title),
+        _solve_times(ok, out / "hist_solve_time.png", title),
+    ]
+    varying = [p for p in PARAMETERS[kind] if _numeric_varies(ok, p)]
+    if kind == "tilt":
+        mismatch = [p for p in MISMATCH if p in varying]
+        figures.append(
+            _scatter(ok, mismatch, SCATTER_Y[kind], out / "scatter_error_vs_mismatch.png", title)
+        )
+        varying = [p for p in varying if p not in MISMATCH]
+    figures.append(
+        _scatter(ok, varying, SCATTER_Y[kind], out / "scatter_error_vs_parameters.png", title)
+    )
+    figures = [f for f in figures if f is not None]
+    text = _markdown(summary, title, description, execution, figures)
+    write_text_atomic(out / "report.md", text)
+    return [*figures, out / "report.md"]
+
+
+def _histograms(ok: list[dict[str, Any]], kind: str, path: Path, title: str) -> Path | None:
+    cols = [c for c in ERROR_COLUMNS[kind] if any(r[c] is not None for r in ok)]
+    if not cols:
+        return None
+    fig, axes = plt.subplots(1, len(cols), figsize=(4.2 * len(cols), 3.4), squeeze=False)
+    for ax, col in zip(axes[0], cols, strict=True):
+        good = [r[col] for r in ok if r[col] is not None and r["success"]]
+        bad = [r[col] for r in ok if r[col] is not None and not r["success"]]
+        ax.hist([good, bad], bins=20, stacked=True, color=["tab:green", "tab:red"],
+                label=[f"success ({len(good)})", f"failure ({len(bad)})"])  # fmt: skip
+        ax.set_xlabel(ERROR_COLUMNS[kind][col])
+        ax.set_ylabel("runs")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{title}: error distributions")
+    return _save(fig, path)
+
+
+def _solve_times(ok: list[dict[str, Any]], path: Path, title: str) -> Path | None:
+    med = [r["solve_time_median_ms"] for r in ok if r["solve_time_median_ms"] is not None]
+    p95 = [r["solve_time_p95_ms"] for r in ok if r["solve_time_p95_ms"] is not None]
+    if not med:
+        return None
+    fig, ax = plt.subplots(figsize=(5.5, 3.4))
+    ax.hist([med, p95], bins=20, label=["per-run median", "per-run p95"])
+    ax.set_xlabel("solve time (ms)")
+    ax.set_ylabel("runs")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{title}: solve times")
+    return _save(fig, path)
+
+
+def _scatter(
+    ok: list[dict[str, Any]], params: list[str], y: str, path: Path, title: str
+) -> Path | None:
+    if not params:
+        return None
+    fig, axes = plt.subplots(1, len(params), figsize=(3.8 * len(params), 3.4), squeeze=False)
+    for ax, p in zip(axes[0], params, strict=True):
+        for success, colour, label in (
+            (True, "tab:green", "success"),
+            (False, "tab:red", "failure"),
+        ):
+            pts = [(r[p], r[y]) for r in ok if r[p] is not None and r[y] is not None
+                   and bool(r["success"]) == success]  # fmt: skip
+            if pts:
+                ax.scatter(*np.asarray(pts).T, s=14, color=colour, label=label, alpha=0.8)
+        ax.set_xlabel(MISMATCH.get(p, p))
+        ax.set_ylabel(ERROR_COLUMNS_ALL[y])
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(f"{title}: {ERROR_COLUMNS_ALL[y]} vs parameters")
+    return _save(fig, path)
+
+
+def _save(fig: Any, path: Path) -> Path:
+    fig.tight_layout()
+    save_figure_atomic(fig, path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _numeric_varies(rows: list[dict[str, Any]], column: str) -> bool:
+    values = {r[column] for r in rows if isinstance(r[column], int | float)}
+    return len(values) > 1
+
+
+def _markdown(
+    s: dict[str, Any],
+    title: str,
+    description: str,
+    execution: dict[str, Any] | None,
+    figures: list[Path],
+) -> str:
+    rate = s["success_rate"]
+    ci = s["success_rate_ci95"]
+    lines = [f"# Campaign report: {title}", ""]
+    if description:
+        lines += [description.strip(), ""]
+    lines += [
+        f"- runs: {s['runs']} ({s['runs_stored']} stored, {s['runs_errored']} ended in an error)",
+        f"- success (completed without collision): {s['successes']}/{s['runs_stored']}"
+        + (f" = {100 * rate:.1f} % (95 % CI {100 * ci[0]:.1f}–{100 * ci[1]:.1f} %)" if ci else ""),
+        f"- NMPC/MPC solver failures: {s['solver_failures_total']} in "
+        f"{s['runs_with_solver_failures']} runs",
+    ]
+    if execution:
+        rpm = execution.get("runs_per_minute")
+        lines.append(
+            f"- last execution: {execution['executed']} runs executed, {execution['skipped']} "
+            f"already stored, {execution['workers']} workers ({execution['scheduler']}), "
+            f"{execution['wall_time_s']:.1f} s"
+            + (f", {rpm:.1f} runs/min, concurrency {execution['concurrency']:.2f}" if rpm else "")
+        )
+    lines += [
+        "",
+        "## Success by group",
+        "",
+        "| group | runs | successes | rate |",
+        "|---|---:|---:|---:|",
+    ]
+    for name, g in s["groups"].items():
+        lines.append(
+            f"| {name} | {g['runs']} | {g['successes']} | {100 * g['success_rate']:.0f} % |"
+        )
+    lines += ["", "## Distributions (runs that finished)", "",
+              "| measure | n | min | p5 | median | mean | p95 | max |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for col, d in s["distributions"].items():
+        if d["n"]:
+            vals = " | ".join(f"{d[k]:.4g}" for k in ("min", "p5", "median", "mean", "p95", "max"))
+            lines.append(f"| {col} | {d['n']} | {vals} |")
+    st = s["solve_time_ms"]
+    lines += ["", "## Solve time (ms)", ""]
+    lines += [
+        f"- {k.replace('_', ' ')}: {'n/a' if v is None else f'{v:.3f}'}" for k, v in st.items()
+    ]
+    lines += ["", "## Failures by cause", ""]
+    if not s["failures_by_cause"]:
+        lines.append("none")
+    for cause, n in s["failures_by_cause"].items():
+        lines.append(f"- {cause}: {n} (e.g. {s['failure_examples'].get(cause)})")
+    lines += ["", "## Figures", ""]
+    lines += [f"![{f.stem}]({f.name})" for f in figures]
+    lines += [
+        "",
+        "Per-run values: `results.csv` (columns in `tiltquad_drake.campaign.results`).",
+        "",
+    ]
+    return "\n".join(lines)

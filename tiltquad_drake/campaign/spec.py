@@ -1,0 +1,238 @@
+"""Campaign files: the schema, its validation, and expansion into a list of run specs.
+
+A campaign file is YAML (see ``diagrams/campaign_*.yaml``)::
+
+    campaign: tilt_robustness       # required: name, the default output folder's name
+    description: ...                # optional, free text (copied to the report)
+    scenario: tilt_nominal.yaml     # required: a scenario file (relative to this file)
+                                    #   or an inline scenario mapping
+    duration_s: 25.0                # optional: replaces the scenario's simulation_duration
+    set: {tilt.nmpc.solver: rti}    # optional: field overrides for every run (dotted paths)
+    groups:                         # required, non-empty; runs = the sum over groups
+      - name: noise_seeds           # required, unique
+        set: {...}                  # optional: overrides for this group's runs
+        seeds: {first: 0, count: 50}  # and any of the variation axes of
+                                    #   :mod:`.variations`; a group's axes are crossed
+
+Every run's scenario is the base file with the overrides applied to its raw mapping and
+parsed again by :func:`tiltquad_drake.scenario.parse_scenario`, so a variation is checked by the
+same schema and ``validate()`` calls as a scenario file and an error names the group, the run
+and the field. (Re-parsing instead of mutating the dataclass keeps that one code path.) The whole
+campaign is expanded when it is loaded: a bad value fails before anything runs.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import itertools
+import math
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from tiltquad_drake.campaign.variations import AXES, Choice, build_axis, content_key
+from tiltquad_drake.errors import ConfigError
+from tiltquad_drake.scenario import Scenario, parse_scenario
+
+TOP_KEYS = ("campaign", "description", "scenario", "duration_s", "set", "groups")
+GROUP_KEYS = ("name", "set", *AXES)
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: picklable, sent as is to a worker.
+
+    ``key`` is the content hash of the varied scenario (:func:`.variations.content_key`);
+    ``variation`` holds the axis values of this run (labels for the table).
+    """
+
+    key: str
+    group: str
+    index: int
+    variation: dict[str, Any]
+    scenario: Scenario
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.scenario.simulation_duration)
+
+
+@dataclasses.dataclass
+class Campaign:
+    """A loaded, validated and expanded campaign."""
+
+    name: str
+    description: str
+    source: str
+    base: Scenario
+    runs: list[RunSpec]
+
+    @property
+    def kind(self) -> str:
+        """'tilt' or 'illumination', the base scenario's kind."""
+        return self.base.kind
+
+    def unique_keys(self) -> list[str]:
+        """The distinct run keys in campaign order (identical variations run once)."""
+        return list(dict.fromkeys(r.key for r in self.runs))
+
+
+def load_campaign(
+    path: str | Path, *, duration_s: float | None = None, limit: int | None = None
+) -> Campaign:
+    """Load, validate and expand a campaign file; ``duration_s``/``limit`` as on the CLI."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"campaign file {str(path)!r} does not exist")
+    return parse_campaign(
+        path.read_text(), source=str(path), base_dir=path.parent, duration_s=duration_s, limit=limit
+    )
+
+
+def parse_campaign(
+    text: str,
+    *,
+    source: str = "<campaign>",
+    base_dir: Path | None = None,
+    duration_s: float | None = None,
+    limit: int | None = None,
+) -> Campaign:
+    """Parse campaign YAML text (see :func:`load_campaign`); ``limit`` keeps the first N runs."""
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{source}: not valid YAML ({exc})") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{source}: the top level must be a mapping with keys {list(TOP_KEYS)}")
+    if "campaign" not in raw and "name" in raw:
+        raise ConfigError(
+            f"{source}: this looks like a scenario file ('name'); a campaign file needs "
+            "'campaign', 'scenario' and 'groups'"
+        )
+    _check_keys(raw, TOP_KEYS, "", source)
+    for key in ("campaign", "scenario", "groups"):
+        if key not in raw:
+            raise ConfigError(f"{source}: missing required field '{key}'")
+    name = raw["campaign"]
+    if not isinstance(name, str) or not name.strip():
+        raise ConfigError(f"{source}: 'campaign' must be a non-empty name, got {name!r}")
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"{source}: 'description' must be a string")
+    base_raw = _base_mapping(raw["scenario"], source, base_dir or Path.cwd())
+    duration = raw.get("duration_s") if duration_s is None else duration_s
+    if duration is not None:
+        _require_positive_number(duration, "duration_s", source)
+        base_raw["simulation_duration"] = float(duration)
+    common = _overrides(raw.get("set", {}), "set", source)
+    base = _parse(base_raw, common, f"{source}: scenario (with 'set')")
+    groups = raw["groups"]
+    if not isinstance(groups, list) or not groups:
+        raise ConfigError(f"{source}: 'groups' must be a non-empty list of variation groups")
+    if limit is not None and (not isinstance(limit, int) or limit < 1):
+        raise ConfigError(f"limit must be an integer >= 1, got {limit!r}")
+    runs: list[RunSpec] = []
+    names: set[str] = set()
+    for i, group in enumerate(groups):
+        where = f"groups[{i}]"
+        runs += _expand_group(group, where, names, base, base_raw, common, source)
+        if limit is not None and len(runs) >= limit:
+            runs = runs[:limit]
+            break
+    return Campaign(name.strip(), description, source, base, runs)
+
+
+def _expand_group(
+    group: Any,
+    where: str,
+    names: set[str],
+    base: Scenario,
+    base_raw: dict[str, Any],
+    common: dict[str, Any],
+    source: str,
+) -> list[RunSpec]:
+    if not isinstance(group, dict):
+        raise ConfigError(f"{source}: '{where}' must be a mapping with keys {list(GROUP_KEYS)}")
+    _check_keys(group, GROUP_KEYS, f"{where}.", source)
+    name = group.get("name")
+    if not isinstance(name, str) or not name.strip():
+        raise ConfigError(f"{source}: '{where}.name' is required, a non-empty string")
+    if name in names:
+        raise ConfigError(f"{source}: '{where}.name' {name!r} is used by another group")
+    names.add(name)
+    fixed = {**common, **_overrides(group.get("set", {}), f"{where}.set", source)}
+    axes: list[list[Choice]] = []
+    for axis in AXES:
+        if axis in group:
+            try:
+                axes.append(build_axis(axis, group[axis], base))
+            except ConfigError as exc:
+                raise ConfigError(f"{source}: '{where}.{axis}': {exc}") from None
+    runs = []
+    for index, combo in enumerate(itertools.product(*axes)):
+        overrides, label = dict(fixed), {}
+        for choice in combo:
+            overrides.update(choice.overrides)
+            label.update(choice.label)
+        scenario = _parse(base_raw, overrides, f"{source}: {where} ({name}) run {index}")
+        runs.append(RunSpec(content_key(scenario), name, index, label, scenario))
+    return runs
+
+
+def _base_mapping(value: Any, source: str, base_dir: Path) -> dict[str, Any]:
+    """The raw mapping of the base scenario: a file relative to the campaign, or inline."""
+    if isinstance(value, str):
+        path = Path(value) if Path(value).is_absolute() else base_dir / value
+        if not path.is_file():
+            raise ConfigError(f"{source}: 'scenario' file {str(path)!r} does not exist")
+        text = path.read_text()
+        parse_scenario(text, source=str(path))  # its own errors name its own file
+        return yaml.safe_load(text)
+    if isinstance(value, dict):
+        parse_scenario(yaml.safe_dump(value), source=f"{source}: scenario")
+        return copy.deepcopy(value)
+    raise ConfigError(
+        f"{source}: 'scenario' must be a scenario file path or an inline scenario mapping"
+    )
+
+
+def _overrides(value: Any, where: str, source: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ConfigError(f"{source}: '{where}' must be a mapping of dotted field path -> value")
+    for path in value:
+        if not isinstance(path, str) or not all(path.split(".")):
+            raise ConfigError(f"{source}: '{where}' has a bad field path {path!r}")
+    return dict(value)
+
+
+def _parse(base_raw: dict[str, Any], overrides: dict[str, Any], where: str) -> Scenario:
+    """The base mapping with dotted-path overrides applied, parsed as a scenario file."""
+    raw = copy.deepcopy(base_raw)
+    for path, value in overrides.items():
+        node = raw
+        *parents, leaf = path.split(".")
+        for part in parents:
+            child = node.get(part)
+            if child is None:
+                child = node[part] = {}
+            if not isinstance(child, dict):
+                raise ConfigError(f"{where}: cannot set {path!r}: '{part}' is not a mapping")
+            node = child
+        node[leaf] = value
+    return parse_scenario(yaml.safe_dump(raw, sort_keys=False), source=where)
+
+
+def _check_keys(raw: dict[str, Any], allowed: tuple[str, ...], prefix: str, source: str) -> None:
+    for key in raw:
+        if key not in allowed:
+            raise ConfigError(
+                f"{source}: unknown key '{prefix}{key}'; allowed here: {list(allowed)}"
+            )
+
+
+def _require_positive_number(value: Any, where: str, source: str) -> None:
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if not number or not math.isfinite(value) or value <= 0:
+        raise ConfigError(f"{source}: '{where}' must be a finite number > 0 (s), got {value!r}")

@@ -1,0 +1,112 @@
+"""The campaign output folder: content-addressed run results, each written atomically.
+
+Layout (``DIR`` = ``--out``)::
+
+    DIR/campaign.json            the expanded campaign: name, kind, source, the run list
+                                 (key, group, index, variation, parameters) in order
+    DIR/execution.json           the last execution: workers, scheduler, executed/skipped, wall
+    DIR/runs/<key>/scenario.json the varied scenario (dataclasses.asdict), to reproduce a run
+    DIR/runs/<key>/metrics.json  the run's metrics.json (runs that finished)
+    DIR/runs/<key>/log.npz       the run's log (only with ``keep_logs``)
+    DIR/runs/<key>/summary.json  status (ok | failed), error, error_type, seed, worker, wall
+                                 time, warnings, the log summary; written last, so its presence
+                                 marks the run as stored
+
+Every file goes through :mod:`tiltquad_drake.io`'s atomic writers: a campaign killed at any
+moment leaves each run either complete or absent, and a re-run redoes only the absent ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+from tiltquad_drake.campaign.spec import Campaign
+from tiltquad_drake.campaign.variations import run_parameters
+from tiltquad_drake.io import atomic_open, write_json_atomic
+
+_SUMMARY_FIELDS = (
+    "key", "kind", "seed", "group", "index", "status", "error", "error_type", "traceback",
+    "worker", "run_wall_time_s", "warnings", "log_summary",
+)  # fmt: skip
+
+
+class RunStore:
+    """Read and write the results under ``DIR/runs``."""
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+
+    def run_dir(self, key: str) -> Path:
+        return self.root / "runs" / key
+
+    def stored(self, key: str, *, retry_failed: bool = False) -> bool:
+        """True when the run's summary is complete (and ok, if ``retry_failed``)."""
+        summary = self._read(self.run_dir(key) / "summary.json")
+        if summary is None:
+            return False
+        return not (retry_failed and summary.get("status") != "ok")
+
+    def write(self, record: dict[str, Any], scenario: Any = None) -> None:
+        """Store a worker's record: scenario, metrics, optional log, then the summary."""
+        folder = self.run_dir(record["key"])
+        if scenario is not None:
+            write_json_atomic(folder / "scenario.json", dataclasses.asdict(scenario))
+        if record.get("metrics") is not None:
+            write_json_atomic(folder / "metrics.json", record["metrics"])
+        if record.get("log_npz") is not None:
+            with atomic_open(folder / "log.npz", "wb") as handle:
+                handle.write(record["log_npz"])
+        write_json_atomic(folder / "summary.json", {k: record.get(k) for k in _SUMMARY_FIELDS})
+
+    def read(self, key: str) -> dict[str, Any] | None:
+        """The stored record (summary fields plus ``metrics``), or None if not stored."""
+        folder = self.run_dir(key)
+        summary = self._read(folder / "summary.json")
+        if summary is None:
+            return None
+        summary["metrics"] = self._read(folder / "metrics.json")
+        return summary
+
+    def write_manifest(self, campaign: Campaign) -> None:
+        runs = [
+            {
+                "key": r.key,
+                "group": r.group,
+                "index": r.index,
+                "variation": r.variation,
+                "parameters": run_parameters(r.scenario, campaign.base),
+            }
+            for r in campaign.runs
+        ]
+        manifest = {
+            "campaign": campaign.name,
+            "description": campaign.description,
+            "kind": campaign.kind,
+            "source": campaign.source,
+            "runs": runs,
+        }
+        write_json_atomic(self.root / "campaign.json", manifest)
+
+    def read_manifest(self) -> dict[str, Any]:
+        manifest = self._read(self.root / "campaign.json")
+        if manifest is None:
+            from tiltquad_drake.errors import ConfigError
+
+            raise ConfigError(f"{str(self.root)!r} holds no campaign (no readable campaign.json)")
+        return manifest
+
+    def write_execution(self, facts: dict[str, Any]) -> None:
+        write_json_atomic(self.root / "execution.json", facts)
+
+    def read_execution(self) -> dict[str, Any] | None:
+        return self._read(self.root / "execution.json")
+
+    @staticmethod
+    def _read(path: Path) -> dict[str, Any] | None:
+        try:
+            return json.loads(path.read_text())
+        except (FileNotFoundError, json.JSONDecodeError):
+            return None
