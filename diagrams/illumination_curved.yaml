@@ -43,7 +43,7 @@ illumination:
     follow_height_m: 5.0
     follow_behind_m: 0.0
     # chi = [x, xd, y, yd, z, zd, phi, phid, theta, thetad, psi, psid]
-    state_weights: [1.0, 1.0, 1.0, 1.0, 4.0, 1.0, 10.0, 1.0, 10.0, 1.0, 2.0, 1.0]
+    state_weights: [1.0, 0.5, 1.0, 0.5, 4.0, 1.0, 20.0, 2.0, 20.0, 2.0, 2.0, 1.0]
     input_rate_weights: [0.1, 2.0, 2.0, 2.0]
     terminal_weight_scale: 5.0
     attitude_feedforward: true

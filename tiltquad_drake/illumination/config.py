@@ -70,7 +70,7 @@ class MpcParams:
     follow_height_m: float = 5.0
     follow_behind_m: float = 0.0
     state_weights: list[float] = dataclasses.field(
-        default_factory=lambda: [1.0, 1.0, 1.0, 1.0, 4.0, 1.0, 10.0, 1.0, 10.0, 1.0, 2.0, 1.0]
+        default_factory=lambda: [1.0, 0.5, 1.0, 0.5, 4.0, 1.0, 20.0, 2.0, 20.0, 2.0, 2.0, 1.0]
     )
     input_rate_weights: list[float] = dataclasses.field(
         default_factory=lambda: [0.1, 2.0, 2.0, 2.0]

@@ -11,10 +11,11 @@ applied to |θ| (the printed one-sided bound is for a beam swung forward; a swin
 the spot as far behind).
 
 ``exact``: E = I0 cos³γ/h² ≥ E0 at the spot, written as the height bound
-h − sqrt(I0/E0)·cos^{3/2}γ ≤ 0 (the same set, better conditioned), and the spot within ld_max of
-the vehicle, ‖s − c‖ ≤ ld_max, both linearised at each horizon step about the predicted
-trajectory of the previous plan (shifted one step) from the current state; E0 is raised and
-ld_max lowered by ``constraint_margin`` to absorb linearisation and model error.
+h − sqrt(I0/E0)·cos^{3/2}γ ≤ 0 (the same set, better conditioned), its cap h ≤ sqrt(I0/E0), and
+the spot within ld_max of the vehicle, ‖s − c‖ ≤ ld_max; the margin and the distance are
+linearised at each horizon step about the predicted trajectory of the previous plan (shifted
+one step) from the current state; E0 is raised and ld_max lowered by ``constraint_margin`` to
+absorb linearisation and model error.
 """
 
 from __future__ import annotations
@@ -99,8 +100,11 @@ def exact_rows(
     max_distance_m: float,
     tilt_rad: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Linearised rows (2P × 4M) and upper bounds: height margin then spot distance, each about
-    the predicted states ``x_bar`` (P×12) of the increments ``du_bar`` (4M)."""
+    """Rows (3P × 4M) and upper bounds: the height margin and the spot distance, linearised
+    about the predicted states ``x_bar`` (P×12) of the increments ``du_bar`` (4M), then the
+    height cap h ≤ sqrt(I0/E0) (exact and linear: cos γ ≤ 1). The cap keeps the linearised
+    margin honest far from the feasible set, where it would trust pitching past the nadir
+    (cos γ > 1 in the linear model) to raise the bound without limit."""
     g, grad_g = height_margin_and_gradient(x_bar, intensity_cd, min_lx, tilt_rad)
     rows_e = np.einsum("kn,knm->km", grad_g, theta3)
     ub_e = -g + rows_e @ du_bar
@@ -112,4 +116,6 @@ def exact_rows(
     grad_d = np.einsum("ki,kin->kn", normal, jac)
     rows_d = np.einsum("kn,knm->km", grad_d, theta3)
     ub_d = max_distance_m - np.sum(normal * d, axis=1) + rows_d @ du_bar
-    return np.concatenate([rows_e, rows_d]), np.concatenate([ub_e, ub_d])
+    rows_h = theta3[:, 4, :]
+    ub_h = np.sqrt(intensity_cd / min_lx) - x_bar[:, 4] + rows_h @ du_bar
+    return np.concatenate([rows_e, rows_d, rows_h]), np.concatenate([ub_e, ub_d, ub_h])

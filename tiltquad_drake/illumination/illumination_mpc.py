@@ -84,7 +84,7 @@ class IlluminationMpc(LeafSystem):
         )
         self._hessians: dict[int, np.ndarray] = {}
         self._paper = paper_bounds(task, lamp) if mpc.mode == "paper" else None
-        families = {"none": 0, "paper": 3, "exact": 2}[mpc.mode]
+        families = {"none": 0, "paper": 3, "exact": 3}[mpc.mode]
 
         def make_qp(soft: bool) -> CondensedQp:
             return CondensedQp(
@@ -109,6 +109,7 @@ class IlluminationMpc(LeafSystem):
         stats_index = self.DeclareDiscreteState(len(STATS_FIELDS))
         timing_index = self.DeclareDiscreteState(len(TIMING_FIELDS))
         self.DeclarePeriodicDiscreteUpdateEvent(mpc.period_s, 0.0, self._update)
+        self.DeclareForcedDiscreteUpdateEvent(self._update)  # one step on demand (tests, bench)
         self.DeclareStateOutputPort("u", u_index)
         self.DeclareStateOutputPort("solver_stats", stats_index)
         self.DeclareStateOutputPort("timing", timing_index)
