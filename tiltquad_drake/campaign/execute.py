@@ -171,13 +171,22 @@ def _run_on(
 def _client(client: Any, workers: int | None, scheduler: str | None) -> Iterator[Any]:
     if client is not None:
         yield client
-        return
-    from distributed import Client, LocalCluster
+    elif scheduler is not None:
+        from distributed import Client
 
-    if scheduler is not None:
         with Client(scheduler, timeout="30s") as remote:
             yield remote
-        return
+    else:
+        with local_cluster(workers) as local:
+            yield local
+
+
+@contextlib.contextmanager
+def local_cluster(workers: int | None = None) -> Iterator[Any]:
+    """A client of a ``LocalCluster``: ``workers`` processes (default: all cores), one thread
+    each, the thread variables set to 1 before each worker starts."""
+    from distributed import Client, LocalCluster
+
     cluster = LocalCluster(
         n_workers=workers or os.cpu_count() or 1,
         threads_per_worker=1,
@@ -186,5 +195,5 @@ def _client(client: Any, workers: int | None, scheduler: str | None) -> Iterator
         silence_logs=logging.ERROR,
         env={name: "1" for name in THREAD_VARIABLES},
     )
-    with cluster, Client(cluster) as local:
-        yield local
+    with cluster, Client(cluster) as client:
+        yield client

@@ -144,6 +144,11 @@ def _markdown(
         f"- NMPC/MPC solver failures: {s['solver_failures_total']} in "
         f"{s['runs_with_solver_failures']} runs",
     ]
+    if s.get("illumination_held_rate") is not None:
+        lines.append(
+            f"- illumination constraint held within 5 % all run long: "
+            f"{100 * s['illumination_held_rate']:.1f} % of finished runs"
+        )
     if execution:
         rpm = execution.get("runs_per_minute")
         lines.append(

@@ -198,9 +198,23 @@ def summarize(rows: list[dict[str, Any]], kind: str) -> dict[str, Any]:
         },
         "solver_failures_total": int(sum(r["solver_failures"] or 0 for r in ok)),
         "runs_with_solver_failures": sum(bool(r["solver_failures"]) for r in ok),
+        **_illumination_kept(ok, kind),
         "failures_by_cause": dict(causes.most_common()),
         "failure_examples": examples,
     }
+
+
+def _illumination_kept(ok: list[dict[str, Any]], kind: str) -> dict[str, Any]:
+    """Illumination: the share of finished runs whose illuminance/distance constraint held
+    within 5 % (the MPC's own margin) at every sample."""
+    if kind != "illumination":
+        return {}
+    held = [
+        r["illumination_violation_max"] <= 0.05
+        for r in ok
+        if r["illumination_violation_max"] is not None
+    ]
+    return {"illumination_held_rate": sum(held) / len(held) if held else None}
 
 
 def write_summary(summary: dict[str, Any], path: str | Path) -> None:

@@ -158,7 +158,7 @@ def _expand_group(
     _check_keys(group, GROUP_KEYS, f"{where}.", source)
     name = group.get("name")
     if not isinstance(name, str) or not name.strip():
-        raise ConfigError(f"{source}: '{where}.name' is required, a non-empty string")
+        raise ConfigError(f"{source}: '{where}.name' is required, a non-empty string, got {name!r}")
     if name in names:
         raise ConfigError(f"{source}: '{where}.name' {name!r} is used by another group")
     names.add(name)

@@ -14,7 +14,8 @@ mismatch            {mass_scale: [..], inertia_scale: [..], thrust_coefficient_s
                     the plant's scales, crossed (a missing one stays 1); tilt only
 random_mismatch     {count, seed, mass_scale: [lo, hi], ...}: ``count`` uniform draws in the
                     given ranges (seeded, rounded to 1e-6); tilt only
-initial_offset_m    list of [dx, dy, dz] (m) added to the base's initial position
+initial_offset_m    list of [dx, dy, dz] (m) added to the base's initial position, or
+                    {dx_m: [..], dy_m: [..], dz_m: [..]} crossed (a missing one stays 0)
 sensor_noise        list of mappings of SensorNoiseConfig fields (sigmas); tilt only
 solver              list of NMPC back ends (``tilt.nmpc.solver``); tilt only
 values              {dotted.path: [..], ...}: any scenario field, crossed
@@ -48,6 +49,7 @@ AXES = (
     "values",
 )
 TILT_ONLY = ("seeds", "constant_wind", "mismatch", "random_mismatch", "sensor_noise", "solver")
+OFFSET_AXES = ("dx_m", "dy_m", "dz_m")
 MISMATCH_FIELDS = ("mass_scale", "inertia_scale", "thrust_coefficient_scale")
 # Bump when the meaning of a stored result changes, so old results are not reused.
 KEY_VERSION = 1
@@ -156,11 +158,22 @@ def _mismatch_choice(scales: dict[str, float]) -> Choice:
 
 
 def _initial_offset(value: Any, base: Scenario) -> list[Choice]:
+    if isinstance(value, dict):  # {dx_m: [..], dy_m: [..], dz_m: [..]}, crossed
+        _keys(value, OFFSET_AXES)
+        lists = [
+            [_number(v, f"{a}[{i}]") for i, v in enumerate(_list(value.get(a, [0.0]), a))]
+            for a in OFFSET_AXES
+        ]
+        offsets = [list(combo) for combo in itertools.product(*lists)]
+    else:
+        offsets = []
+        for i, offset in enumerate(_list(value, "")):
+            d = [_number(v, f"[{i}][{j}]") for j, v in enumerate(_list(offset, f"[{i}]"))]
+            if len(d) != 3:
+                raise ConfigError(f"[{i}] must be [dx, dy, dz] (m), got {offset!r}")
+            offsets.append(d)
     choices = []
-    for i, offset in enumerate(_list(value, "")):
-        d = [_number(v, f"[{i}][{j}]") for j, v in enumerate(_list(offset, f"[{i}]"))]
-        if len(d) != 3:
-            raise ConfigError(f"[{i}] must be [dx, dy, dz] (m), got {offset!r}")
+    for d in offsets:
         label = {"offset_m": d}
         if base.kind == "tilt":
             p0 = base.tilt.initial_position_m or base.tilt.planner.waypoints_m[0]

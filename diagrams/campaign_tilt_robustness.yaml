@@ -1,0 +1,51 @@
+# Default robustness campaign of the tilting quadrotor (131 runs of the nominal 25 s flight).
+# Not a scenario file: run it with  python scripts/campaign.py diagrams/campaign_tilt_robustness.yaml
+# Schema: tiltquad_drake/campaign/spec.py (file) and variations.py (axes); a group's axes are
+# crossed, the groups add up. Mismatch changes the simulated plant only, the NMPC keeps the
+# nominal model. The RTI back end is used for throughput (a 25 s run takes a few seconds).
+campaign: tilt_robustness
+description: >-
+  Nominal 25 s flight of the tilting quadrotor (diagrams/tilt_nominal.yaml) with the RTI NMPC:
+  50 Gaussian-wind seeds, a model-mismatch grid and random draws (mass ±20 %, inertia ±20 %,
+  c_f ±10 %), a constant-wind sweep over magnitude and direction, initial-position offsets
+  and sensor-noise levels.
+scenario: tilt_nominal.yaml
+set:
+  tilt.nmpc.solver: rti
+groups:
+  - name: noise_seeds                     # 50: Gaussian wind, σ = 0.2 N per axis (report §3.1.2)
+    set: {tilt.wind.mode: gaussian, tilt.wind.sigma_n: 0.2}
+    seeds: {first: 0, count: 50}
+  - name: mismatch_grid                   # 12: corners and centre of the design range
+    mismatch:
+      mass_scale: [0.8, 1.0, 1.2]
+      inertia_scale: [0.8, 1.2]
+      thrust_coefficient_scale: [0.9, 1.1]
+  - name: mismatch_random                 # 20: uniform draws in the same ranges
+    random_mismatch:
+      count: 20
+      seed: 2024
+      mass_scale: [0.8, 1.2]
+      inertia_scale: [0.8, 1.2]
+      thrust_coefficient_scale: [0.9, 1.1]
+  - name: wind_sweep                      # 40: constant wind 1–5 N from 8 directions
+    constant_wind:                        #   (the report's wind run is 3.54 N at 45°)
+      magnitude_n: [1.0, 2.0, 3.0, 4.0, 5.0]
+      direction_deg: [0, 45, 90, 135, 180, 225, 270, 315]
+  - name: initial_offsets                 # 6: start 0.2 m off the first waypoint per axis
+    initial_offset_m:
+      - [0.2, 0.0, 0.0]
+      - [-0.2, 0.0, 0.0]
+      - [0.0, 0.2, 0.0]
+      - [0.0, -0.2, 0.0]
+      - [0.0, 0.0, 0.2]
+      - [0.0, 0.0, -0.2]
+  - name: sensor_noise                    # 3: measurement noise on the state the NMPC sees
+    set: {tilt.wind.mode: gaussian}
+    sensor_noise:
+      - {position_sigma_m: 0.005, velocity_sigma_m_s: 0.01, attitude_sigma_rad: 0.005,
+         angular_velocity_sigma_rad_s: 0.01}
+      - {position_sigma_m: 0.01, velocity_sigma_m_s: 0.02, attitude_sigma_rad: 0.01,
+         angular_velocity_sigma_rad_s: 0.02}
+      - {position_sigma_m: 0.02, velocity_sigma_m_s: 0.05, attitude_sigma_rad: 0.02,
+         angular_velocity_sigma_rad_s: 0.05}
