@@ -13,6 +13,7 @@ After loading, every dataclass's ``validate()`` runs, again with the path in the
 import dataclasses
 import math
 import os
+import re
 import types
 import typing
 from pathlib import Path
@@ -180,7 +181,7 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
 def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     """Parse scenario YAML text (see :func:`load_scenario`)."""
     try:
-        raw = yaml.safe_load(text)
+        raw = yaml_safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{source}: not valid YAML ({exc})") from None
     if not isinstance(raw, dict):
@@ -195,6 +196,23 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         raise ConfigError(f"{source}: {exc}") from None
     _validate_tree(scenario, prefix="", source=source)
     return scenario
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads ``1e-6`` as a float, as YAML 1.2 and ``yaml_load_typed`` do
+    (PyYAML's YAML 1.1 rules need a dot and a signed exponent, and give the string '1e-6')."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def yaml_safe_load(text: str) -> Any:
+    """``yaml.safe_load`` with the float rule of :class:`_Loader` (for scenario-like files)."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
 
 
 def _check_against_schema(raw: Any, schema: type, prefix: str, source: str) -> None:
@@ -249,4 +267,8 @@ def _validate_tree(obj: Any, prefix: str, source: str) -> None:
         try:
             obj.validate()
         except ConfigError as exc:
-            raise ConfigError(f"{source}: {prefix}{exc}") from None
+            message = str(exc)
+            leaf = prefix.rstrip(".").rpartition(".")[2]
+            if leaf and message.startswith((f"{leaf}.", f"{leaf}[")):  # already names its part
+                prefix = prefix[: -len(leaf) - 1]
+            raise ConfigError(f"{source}: {prefix}{message}") from None
