@@ -8,6 +8,7 @@ This file decides *when* to solve and what to do if a solve fails; the predictio
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, EventStatus, LeafSystem
@@ -16,7 +17,7 @@ from tiltquad_drake.illumination.config import IlluminationTask, MpcParams
 from tiltquad_drake.illumination.constraints import exact_rows, paper_bounds, paper_rows
 from tiltquad_drake.illumination.linear_model import ModelCache
 from tiltquad_drake.illumination.params import LampParams, QuadrotorParams
-from tiltquad_drake.illumination.qp import CondensedQp
+from tiltquad_drake.illumination.qp import CondensedQp, QpSolution
 from tiltquad_drake.illumination.reference import follow_reference
 from tiltquad_drake.validation import check_input_vector
 
@@ -33,6 +34,26 @@ STATS_FIELDS = (
 )
 #: Entries of the ``timing`` output (wall clock, not reproducible).
 TIMING_FIELDS = ("qp_wall_s", "osqp_run_s", "step_wall_s")
+
+
+#: Constraint families (rows per horizon step) of each mode; each soft family has one slack.
+CONSTRAINT_FAMILIES = {"none": 0, "paper": 3, "exact": 3}
+
+
+def make_qp(mpc: MpcParams, *, soft: bool, check_termination: int = 5) -> CondensedQp:
+    """The QP the controller solves for ``mpc`` (also used by the benchmark to replay steps)."""
+    families = CONSTRAINT_FAMILIES[mpc.mode]
+    return CondensedQp(
+        num_du=4 * int(mpc.control_horizon),
+        num_inputs=4,
+        num_state_rows=families * int(mpc.prediction_horizon),
+        num_families=max(families, 1),
+        soft=soft,
+        slack_weight=mpc.slack_weight,
+        max_iter=mpc.osqp_max_iter,
+        eps=mpc.osqp_eps,
+        check_termination=check_termination,
+    )
 
 
 class IlluminationMpc(LeafSystem):
@@ -83,24 +104,12 @@ class IlluminationMpc(LeafSystem):
             quadrotor, mpc.period_s, P, M, np.radians(mpc.relinearize_yaw_step_deg)
         )
         self._hessians: dict[int, np.ndarray] = {}
+        self._observer: Callable[[tuple, QpSolution], None] | None = None
         self._paper = paper_bounds(task, lamp) if mpc.mode == "paper" else None
-        families = {"none": 0, "paper": 3, "exact": 3}[mpc.mode]
-
-        def make_qp(soft: bool) -> CondensedQp:
-            return CondensedQp(
-                num_du=4 * M,
-                num_inputs=4,
-                num_state_rows=families * P,
-                num_families=max(families, 1),
-                soft=soft,
-                slack_weight=mpc.slack_weight,
-                max_iter=mpc.osqp_max_iter,
-                eps=mpc.osqp_eps,
-            )
-
         # Hard QP first (fast); the soft copy only when the hard one fails (see qp.py).
-        self._qp = make_qp(False)
-        self._qp_soft = make_qp(True) if (families and mpc.soft_constraints) else None
+        self._qp = make_qp(mpc, soft=False)
+        has_rows = CONSTRAINT_FAMILIES[mpc.mode] > 0
+        self._qp_soft = make_qp(mpc, soft=True) if (has_rows and mpc.soft_constraints) else None
         self._state_in = self.DeclareVectorInputPort("state", 12)
         self._pose_in = self.DeclareVectorInputPort("vehicle_pose", 4)
         self._vel_in = self.DeclareVectorInputPort("vehicle_velocity", 4)
@@ -118,6 +127,11 @@ class IlluminationMpc(LeafSystem):
     def paper_bounds(self):
         """The printed bounds in mode ``paper`` (``None`` otherwise)."""
         return self._paper
+
+    def set_qp_observer(self, observer: Callable[[tuple, QpSolution], None] | None) -> None:
+        """Diagnostics hook: ``observer(args, solution)`` after each hard QP solve, where
+        ``args`` are the arguments of :meth:`CondensedQp.solve` (the benchmark replays them)."""
+        self._observer = observer
 
     @property
     def input_bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -167,6 +181,8 @@ class IlluminationMpc(LeafSystem):
             guess,
         )
         sol = self._qp.solve(*args)
+        if self._observer is not None:
+            self._observer(args, sol)
         softened = 0.0
         if not sol.success and self._qp_soft is not None:
             hard_time = sol.wall_time_s

@@ -94,8 +94,8 @@ def grid_yaw(yaw_rad: float, step_rad: float) -> float:
 class ModelCache:
     """Prediction models on a yaw grid, built on first use (deterministic, bounded size).
 
-    A model costs about 2 ms (Linearize, expm, condensing), paid at the first step that reaches a
-    new grid yaw; ``prebuild`` moves that cost to construction (72 models at 5°, about 0.2 s).
+    A model costs about 1.5 ms (Linearize, expm, condensing), paid at the first step that reaches a
+    new grid yaw; ``prebuild`` moves that cost to construction (72 models at 5°, about 0.1 s).
     """
 
     def __init__(self, params: QuadrotorParams, dt_s: float, P: int, M: int, yaw_step_rad: float):

@@ -29,7 +29,6 @@ OSQP_INT_SETTINGS = (
     ("polishing", 0),
     ("adaptive_rho", 1),
     ("adaptive_rho_interval", 5),
-    ("check_termination", 5),
 )
 OSQP_RHO = 0.5
 
@@ -62,6 +61,7 @@ class CondensedQp:
         slack_weight: float,
         max_iter: int,
         eps: float,
+        check_termination: int = 5,
     ) -> None:
         self._n_du = num_du
         self._n_s = num_families if (soft and num_state_rows) else 0
@@ -92,7 +92,8 @@ class CondensedQp:
         self._solver = OsqpSolver()
         self._options = SolverOptions()
         sid = self._solver.id()
-        for name, value in OSQP_INT_SETTINGS + (("max_iter", int(max_iter)),):
+        ints = OSQP_INT_SETTINGS + (("max_iter", int(max_iter)),)
+        for name, value in ints + (("check_termination", int(check_termination)),):
             self._options.SetOption(sid, name, value)
         self._options.SetOption(sid, "rho", OSQP_RHO)
         for name in ("eps_abs", "eps_rel"):

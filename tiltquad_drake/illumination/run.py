@@ -59,10 +59,7 @@ def run_illumination(
     require_positive("duration_s", duration_s)
     out_dir = pathlib.Path(out_dir)
     systems = build_illumination_diagram(config, decorate=_meshcat_decorator(meshcat))
-    simulator = Simulator(systems.diagram)
-    integrator = simulator.get_mutable_integrator()
-    integrator.set_maximum_step_size(config.mpc.period_s / 5)
-    integrator.set_target_accuracy(1e-7)
+    simulator = make_simulator(systems, config)
     plant_context = systems.plant.GetMyContextFromRoot(simulator.get_mutable_context())
     failure: list[str] = []
 
@@ -119,6 +116,16 @@ def run_illumination(
 
         save_run_figures(log, config, out_dir, title=f"{name} (mode {config.mpc.mode})")
     return metrics
+
+
+def make_simulator(systems: IlluminationSystems, config: IlluminationScenario) -> Simulator:
+    """Simulator with the run's integrator settings (RK3, error-controlled to 1e-7, step at
+    most a fifth of the controller period, so the piecewise-constant input is resolved)."""
+    simulator = Simulator(systems.diagram)
+    integrator = simulator.get_mutable_integrator()
+    integrator.set_maximum_step_size(config.mpc.period_s / 5)
+    integrator.set_target_accuracy(1e-7)
+    return simulator
 
 
 def collect_log(
