@@ -183,7 +183,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     try:
         raw = yaml_safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{source}: not valid YAML ({exc})") from None
+        raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: the top level must be a mapping of scenario fields")
     for key in ("name",):

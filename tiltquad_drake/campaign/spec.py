@@ -34,7 +34,7 @@ import yaml
 
 from tiltquad_drake.campaign.variations import AXES, Choice, build_axis, content_key
 from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.scenario import Scenario, parse_scenario
+from tiltquad_drake.scenario import Scenario, parse_scenario, yaml_safe_load
 
 TOP_KEYS = ("campaign", "description", "scenario", "duration_s", "set", "groups")
 GROUP_KEYS = ("name", "set", *AXES)
@@ -101,9 +101,9 @@ def parse_campaign(
 ) -> Campaign:
     """Parse campaign YAML text (see :func:`load_campaign`); ``limit`` keeps the first N runs."""
     try:
-        raw = yaml.safe_load(text)
+        raw = yaml_safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{source}: not valid YAML ({exc})") from None
+        raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: the top level must be a mapping with keys {list(TOP_KEYS)}")
     if "campaign" not in raw and "name" in raw:
@@ -189,7 +189,7 @@ def _base_mapping(value: Any, source: str, base_dir: Path) -> dict[str, Any]:
             raise ConfigError(f"{source}: 'scenario' file {str(path)!r} does not exist")
         text = path.read_text()
         parse_scenario(text, source=str(path))  # its own errors name its own file
-        return yaml.safe_load(text)
+        return yaml_safe_load(text)
     if isinstance(value, dict):
         parse_scenario(yaml.safe_dump(value), source=f"{source}: scenario")
         return copy.deepcopy(value)
