@@ -35,7 +35,9 @@ def illuminance_lx(intensity_cd: float, cos_gamma: np.ndarray, height_m: np.ndar
     return np.where(ok, intensity_cd * np.clip(c, 0, 1) ** 3 / np.where(ok, h, 1.0) ** 2, 0.0)
 
 
-def beam_axis_world(phi, theta, psi, tilt: float) -> tuple[np.ndarray, np.ndarray]:
+def beam_axis_world(
+    phi: np.ndarray | float, theta: np.ndarray | float, psi: np.ndarray | float, tilt: float
+) -> tuple[np.ndarray, np.ndarray]:
     """World beam axis a (…×3) and its derivatives ∂a/∂(φ, θ, ψ) (…×3×3, column j = ∂/∂η_j)."""
     sf, cf = np.sin(phi), np.cos(phi)
     st, ct = np.sin(theta), np.cos(theta)

@@ -61,6 +61,13 @@ class MpcParams:
     tried tuning tip past 90° in the catch-up transient. Input bounds are about hover when
     ``input_bounds_about_hover`` (the paper's symmetric u_min = −u_max only makes sense for the
     deviation variables of its linear model), and thrust is floored at ``min_thrust_n``.
+
+    Defaults, tuned on the default scenario: position 1, velocity 0.5, height 4 (it sets the
+    illuminance), roll/pitch 20 and their rates 2, yaw 2, yaw rate 1; Δu weights 0.1 (thrust)
+    and 2 (torques); terminal weight ×5. Doubling the position weights makes the unconstrained
+    run roll past 110° while the constrained one stays under 40°; halving the angle weights lets
+    the unconstrained run reach 89°. ``constraint_margin`` 0.05 (E0 + 5 %, ld_max − 5 %) keeps
+    the plant above E0 despite the linearisation: 259 lx minimum sampled every 1 ms.
     """
 
     period_s: float = 0.05

@@ -30,11 +30,11 @@ class IlluminationSystems:
 
 
 #: Hook for visualisation: called with the builder and the (not yet built) systems.
-Decorator = Callable[[DiagramBuilder, dict], None]
+Decorate = Callable[[DiagramBuilder, dict], None]
 
 
 def build_illumination_diagram(
-    config: IlluminationScenario, *, decorate: Decorator | None = None
+    config: IlluminationScenario, *, decorate: Decorate | None = None
 ) -> IlluminationSystems:
     """Wire the closed loop of ``config`` (validated here) and log every signal.
 

@@ -58,7 +58,9 @@ def _clipped_sqrt(value):
     return np.sqrt(value) if value > 0 else 0.0 * value
 
 
-def euler_quad_derivatives(x, u, params: QuadrotorParams, mix_inv: np.ndarray) -> np.ndarray:
+def euler_quad_derivatives(
+    x: np.ndarray, u: np.ndarray, params: QuadrotorParams, mix_inv: np.ndarray
+) -> np.ndarray:
     """χ̇ for state χ (12) and input u = [T, τx, τy, τz]; scalar-generic (float or AutoDiffXd)."""
     m, g = params.mass_kg, params.gravity_m_s2
     ixx, iyy, izz = params.inertia_kg_m2

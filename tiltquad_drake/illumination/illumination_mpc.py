@@ -14,7 +14,12 @@ import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, EventStatus, LeafSystem
 
 from tiltquad_drake.illumination.config import IlluminationTask, MpcParams
-from tiltquad_drake.illumination.constraints import exact_rows, paper_bounds, paper_rows
+from tiltquad_drake.illumination.constraints import (
+    PaperBounds,
+    exact_rows,
+    paper_bounds,
+    paper_rows,
+)
 from tiltquad_drake.illumination.linear_model import ModelCache
 from tiltquad_drake.illumination.params import LampParams, QuadrotorParams
 from tiltquad_drake.illumination.qp import CondensedQp, QpSolution
@@ -124,7 +129,7 @@ class IlluminationMpc(LeafSystem):
         self.DeclareStateOutputPort("timing", timing_index)
 
     @property
-    def paper_bounds(self):
+    def paper_bounds(self) -> PaperBounds | None:
         """The printed bounds in mode ``paper`` (``None`` otherwise)."""
         return self._paper
 

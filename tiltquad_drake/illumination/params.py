@@ -5,7 +5,7 @@ because ``pydrake.common.yaml.yaml_load_typed`` fills a default instance field b
 ``validate()`` after changing fields (the scenario and every system do).
 """
 
-from __future__ import annotations
+# No ``from __future__ import annotations``: yaml_load_typed reads the dataclass field types.
 
 import dataclasses
 import math
@@ -56,7 +56,7 @@ class QuadrotorParams:
     attitude_kinematics: str = "paper"
     gyroscopic_sign: str = "physical"
 
-    def validate(self) -> QuadrotorParams:
+    def validate(self) -> "QuadrotorParams":
         """Raise :class:`ConfigError` naming the first invalid field; return self."""
         for name in (
             "mass_kg",
@@ -110,7 +110,7 @@ class LampParams:
     intensity_cd: float = 10000.0
     mounting_tilt_deg: float = 20.0
 
-    def validate(self) -> LampParams:
+    def validate(self) -> "LampParams":
         """Raise :class:`ConfigError` naming the first invalid field; return self."""
         require_in_range("lamp.half_angle_deg", self.half_angle_deg, 1e-6, 89.0)
         require_positive("lamp.intensity_cd", self.intensity_cd)

@@ -6,7 +6,7 @@ turns left, 0 straight); heading ψ(s) = ψ_start + ∫κ ds is measured counter
 Past the last segment the road continues straight, so a run never falls off its end.
 """
 
-from __future__ import annotations
+# No ``from __future__ import annotations``: yaml_load_typed reads the dataclass field types.
 
 import dataclasses
 import math
@@ -34,7 +34,7 @@ class RoadParams:
     speed_m_s: float = 5.0
     segments: list[RoadSegment] = dataclasses.field(default_factory=lambda: [RoadSegment()])
 
-    def validate(self) -> RoadParams:
+    def validate(self) -> "RoadParams":
         """Raise :class:`ConfigError` naming the first invalid field; return self."""
         require_length("road.start_xy_m", self.start_xy_m, 2)
         require_finite("road.start_heading_deg", self.start_heading_deg)

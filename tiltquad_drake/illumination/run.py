@@ -25,7 +25,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
 from tiltquad_drake.illumination.config import IlluminationScenario
-from tiltquad_drake.illumination.diagram import IlluminationSystems, build_illumination_diagram
+from tiltquad_drake.illumination.diagram import (
+    Decorate,
+    IlluminationSystems,
+    build_illumination_diagram,
+)
 from tiltquad_drake.illumination.euler_quad_plant import STATE_NAMES
 from tiltquad_drake.illumination.illumination_mpc import STATS_FIELDS, TIMING_FIELDS
 from tiltquad_drake.illumination.linear_model import grid_yaw
@@ -163,7 +167,7 @@ def _chunks(duration_s: float) -> list[float]:
     return [float(s) for s in stops]
 
 
-def _meshcat_decorator(meshcat: Any):
+def _meshcat_decorator(meshcat: Any) -> Decorate | None:
     if meshcat is None:
         return None
     import importlib
