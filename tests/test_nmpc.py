@@ -77,6 +77,12 @@ def test_hover_target_at_rest_commands_hover(name: str) -> None:
     stats = system.GetOutputPort("solver_stats").Eval(ctx)
     assert stats[1] == solvers.STATUS_SUCCESS and 0 < stats[0] < 1.0
     assert system.solve_count(ctx) == 2 and system.failure_count(ctx) == 0
+    times = system.step_times(ctx)
+    assert (
+        times.shape == (2,)
+        and times[-1] >= stats[0]
+        and times[-1] == pytest.approx(system.last_update_time_s(ctx))
+    )
 
 
 @pytest.mark.parametrize("name", ["snopt", "ipopt"])

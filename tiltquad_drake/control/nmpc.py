@@ -85,6 +85,7 @@ class TiltQuadNmpc(LeafSystem):
         self._time_limit_s = config.time_limit_s
         self._fail_on_steps = frozenset(int(k) for k in (fail_on_steps or ()))
         self._hover = params.hover_wrench()
+        self._step_times: list[float] = []
         N = self._horizon = config.horizon
         self.DeclareVectorInputPort("state", NX)
         self.DeclareVectorInputPort("reference_horizon", NX * N)
@@ -121,6 +122,18 @@ class TiltQuadNmpc(LeafSystem):
     def last_update_time_s(self, context: Context) -> float:
         """Wall time (s) of the last whole update: input reads, solve, bookkeeping."""
         return float(self._counter(context, _UPDATE_TIME))
+
+    def step_times(self, context: Context | None = None) -> np.ndarray:
+        """Wall time (s) of every update this system has run, in order, for benchmarks.
+
+        A wall-clock log, not state: it belongs to the system object (all its contexts);
+        :meth:`clear_step_times` empties it.
+        """
+        return np.asarray(self._step_times, float)
+
+    def clear_step_times(self) -> None:
+        """Empty the :meth:`step_times` log."""
+        self._step_times.clear()
 
     def planned_inputs(self, context: Context) -> np.ndarray:
         """u_0..u_{N−1} (N, 6) of the last successful plan."""
@@ -178,7 +191,8 @@ class TiltQuadNmpc(LeafSystem):
             self._accept(state, counters, result)
         else:
             self._fall_back(context, state, counters, result, status)
-        counters[_UPDATE_TIME] = time.perf_counter() - start
+        counters[_UPDATE_TIME] = elapsed = time.perf_counter() - start
+        self._step_times.append(elapsed)
         return EventStatus.Succeeded()
 
     def _accept(self, state: DiscreteValues, counters: np.ndarray, result: SolveResult) -> None:
