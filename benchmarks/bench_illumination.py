@@ -156,15 +156,15 @@ def main() -> None:
     result = {
         "machine": {
             "cpus": os.cpu_count(),
-            "load_avg_1min": [round(load_start, 2), round(os.getloadavg()[0], 2)],
+            "load_avg_1min_start_end": [round(load_start, 2), round(os.getloadavg()[0], 2)],
             "blas_threads": os.environ["OPENBLAS_NUM_THREADS"],
-        },  # fmt: skip
+        },
         "drake": importlib.metadata.version("drake"),
         "horizon": {
             "P": spec.config.mpc.prediction_horizon,
             "M": spec.config.mpc.control_horizon,
             "Ts_s": spec.config.mpc.period_s,
-        },  # fmt: skip
+        },
         "modes": modes,
         "model_build_ms_each": model_build_ms(spec.config),
         "python_heap_peak_mb_5s_exact_run": python_heap_peak_mb(5.0),
