@@ -16,7 +16,7 @@ groups:
   - name: noise_seeds                     # 50: Gaussian wind, σ = 0.2 N per axis (report §3.1.2)
     set: {tilt.wind.mode: gaussian, tilt.wind.sigma_n: 0.2}
     seeds: {first: 0, count: 50}
-  - name: mismatch_grid                   # 12: corners and centre of the design range
+  - name: mismatch_grid                   # 12: mass at 3 levels x inertia, c_f at both ends
     mismatch:
       mass_scale: [0.8, 1.0, 1.2]
       inertia_scale: [0.8, 1.2]

@@ -1,0 +1,134 @@
+"""Campaign throughput with 1 and 2 local Dask workers (and serial in-process), as JSON.
+
+The first ``--runs`` runs of a campaign file (default: the tilt robustness campaign, whose first
+50 runs are the 25 s Gaussian-wind seeds with the RTI NMPC) are executed into a fresh folder
+per configuration, so nothing is skipped. Per configuration:
+
+- ``runs_per_minute``: executed runs / time from the first submission to the last result
+  (starting the cluster and importing the simulation modules in each worker are excluded:
+  paid once per worker, they vanish in a campaign of hundreds of runs);
+- ``concurrency``: Σ per-run wall time / that time (≈ runs in progress on average);
+- ``worker_cpu_utilisation``: each worker process's CPU seconds / that time (1.0 = one core
+  fully busy), from ``psutil`` inside the workers: the evidence that both cores work;
+- ``machine_cpu_percent``: mean busy % per core over the run (includes anything else running);
+- ``distinct_workers``: how many worker processes executed runs.
+
+``load_average_before`` says how busy the machine was before each configuration.
+
+    python benchmarks/bench_campaign.py [--runs 20] [--workers 1,2] [--serial] [--campaign F]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import threading
+from pathlib import Path
+from typing import Any
+
+import psutil
+
+from tiltquad_drake.campaign import load_campaign, run_campaign
+from tiltquad_drake.campaign.execute import local_cluster
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT = REPO / "diagrams" / "campaign_tilt_robustness.yaml"
+
+
+def _process_cpu_s() -> float:
+    times = psutil.Process().cpu_times()
+    return times.user + times.system
+
+
+class _CpuSampler(threading.Thread):
+    """Mean per-core busy % while running."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self._stop_event = threading.Event()
+        self.samples: list[list[float]] = []
+
+    def run(self) -> None:
+        psutil.cpu_percent(percpu=True)
+        while not self._stop_event.wait(0.5):
+            self.samples.append(psutil.cpu_percent(percpu=True))
+
+    def stop(self) -> list[float]:
+        self._stop_event.set()
+        self.join()
+        n = max(len(self.samples), 1)
+        return [round(sum(s[i] for s in self.samples) / n, 1) for i in range(psutil.cpu_count())]
+
+
+def _warm_up() -> None:
+    """Import the simulation modules (pydrake, numba caches): paid once per worker."""
+    import tiltquad_drake.control.nmpc  # noqa: F401
+    import tiltquad_drake.illumination.run  # noqa: F401
+    import tiltquad_drake.run  # noqa: F401
+
+
+def measure(campaign: Any, workers: int) -> dict[str, Any]:
+    """Run ``campaign`` with ``workers`` local workers (0 = serial, in this process)."""
+    load = os.getloadavg()
+    with tempfile.TemporaryDirectory(prefix="bench-campaign-") as out:
+        sampler = _CpuSampler()
+        if workers == 0:
+            _warm_up()
+            cpu0 = {"in-process": _process_cpu_s()}
+            sampler.start()
+            ex = run_campaign(campaign, out, workers=0)
+            cpu1 = {"in-process": _process_cpu_s()}
+        else:
+            with local_cluster(workers) as client:
+                client.run(_warm_up)
+                cpu0 = client.run(_process_cpu_s)
+                sampler.start()
+                ex = run_campaign(campaign, out, client=client)
+                cpu1 = client.run(_process_cpu_s)
+        machine = sampler.stop()
+    utilisation = {w: round((cpu1[w] - cpu0[w]) / ex.wall_time_s, 3) for w in cpu0}
+    return {
+        "workers": workers,
+        "runs": ex.executed,
+        "failed": ex.failed,
+        "wall_time_s": round(ex.wall_time_s, 2),
+        "runs_per_minute": round(ex.runs_per_minute, 2),
+        "mean_run_time_s": round(ex.run_time_sum_s / ex.executed, 3),
+        "concurrency": round(ex.concurrency, 3),
+        "worker_cpu_utilisation": sorted(utilisation.values()),
+        "machine_cpu_percent": machine,
+        "distinct_workers": len(ex.worker_ids),
+        "load_average_before": [round(x, 2) for x in load],
+    }
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--campaign", type=Path, default=DEFAULT)
+    p.add_argument("--runs", type=int, default=20, help="first N runs of the campaign")
+    p.add_argument("--workers", default="1,2", help="comma-separated worker counts")
+    p.add_argument("--serial", action="store_true", help="also run in-process (no Dask)")
+    p.add_argument("--duration", type=float, default=None, help="override the run duration (s)")
+    args = p.parse_args()
+    campaign = load_campaign(args.campaign, limit=args.runs, duration_s=args.duration)
+    counts = ([0] if args.serial else []) + [int(w) for w in args.workers.split(",")]
+    results = [measure(campaign, n) for n in counts]
+    by_workers = {r["workers"]: r["runs_per_minute"] for r in results}
+    report = {
+        "benchmark": "campaign_throughput",
+        "campaign": campaign.name,
+        "runs_per_configuration": len(campaign.unique_keys()),
+        "run_duration_s": campaign.runs[0].duration_s,
+        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+        "results": results,
+    }
+    if 1 in by_workers and 2 in by_workers:
+        report["speedup_2_vs_1"] = round(by_workers[2] / by_workers[1], 3)
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
