@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import zipfile
 
 import numpy as np
 import pytest
@@ -37,8 +38,14 @@ def test_json_writes_non_finite_as_null(tmp_path):
 def test_npz_is_bitwise_reproducible(tmp_path):
     log = _tilt_log()
     write_npz_atomic(tmp_path / "a.npz", log)
-    write_npz_atomic(tmp_path / "b.npz", log)
+    write_npz_atomic(tmp_path / "b.npz", dict(reversed(list(log.items()))))
     assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+    # Zip entries carry a timestamp (np.savez of older NumPy stamps the wall clock): fixed here.
+    with zipfile.ZipFile(tmp_path / "a.npz") as zf:
+        assert {info.date_time for info in zf.infolist()} == {(1980, 1, 1, 0, 0, 0)}
+    with np.load(tmp_path / "a.npz") as back:
+        assert sorted(back.files) == sorted(log)
+        np.testing.assert_array_equal(back["state"], log["state"])
 
 
 def test_load_log_round_trip(tmp_path):

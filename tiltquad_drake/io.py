@@ -10,6 +10,7 @@ import contextlib
 import json
 import os
 import tempfile
+import zipfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -24,6 +25,7 @@ def _current_umask() -> int:
 
 
 _UMASK = _current_umask()
+_ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)  # the earliest timestamp a zip entry can carry
 
 
 @contextlib.contextmanager
@@ -53,9 +55,18 @@ def write_json_atomic(path: str | os.PathLike[str], data: Any) -> None:
 
 
 def write_npz_atomic(path: str | os.PathLike[str], arrays: dict[str, np.ndarray]) -> None:
-    """Write ``arrays`` to an uncompressed ``.npz`` atomically (bitwise reproducible content)."""
-    with atomic_open(path, "wb") as handle:
-        np.savez(handle, **arrays)
+    """Write ``arrays`` to an uncompressed ``.npz`` atomically, reproducible byte for byte.
+
+    ``np.savez`` stamps the current time on every zip entry, so two identical logs written a
+    second apart differ; here every entry gets a fixed timestamp and the keys a fixed order.
+    The result loads with ``np.load`` like any ``.npz``.
+    """
+    with atomic_open(path, "wb") as handle, zipfile.ZipFile(handle, "w", zipfile.ZIP_STORED) as zf:
+        for key in sorted(arrays):
+            info = zipfile.ZipInfo(f"{key}.npy", date_time=_ZIP_EPOCH)
+            info.external_attr = 0o644 << 16
+            with zf.open(info, "w", force_zip64=True) as entry:
+                np.lib.format.write_array(entry, np.asanyarray(arrays[key]), allow_pickle=False)
 
 
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
