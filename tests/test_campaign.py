@@ -10,8 +10,10 @@ import csv
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -143,6 +145,31 @@ def test_interrupted_campaign_keeps_finished_runs(tmp_path):
     assert len(list(tmp_path.glob("runs/*/summary.json"))) == 2
     resumed = run_campaign(c, tmp_path, workers=0)
     assert (resumed.skipped, resumed.executed) == (2, 4)
+
+
+def test_campaign_killed_by_sigkill_resumes(tmp_path):
+    text = TINY.replace("duration_s: 0.3", "duration_s: 3.0").split("  - name: mismatch")[0]
+    path = tmp_path / "c.yaml"
+    path.write_text(
+        text.replace("tilt_open_loop.yaml", str(DIAGRAMS / "tilt_open_loop.yaml")).replace(
+            "seeds: [3, 4]", "seeds: {first: 0, count: 12}"
+        )
+    )
+    out = tmp_path / "out"
+    args = [str(REPO / "scripts" / "campaign.py"), str(path), "--out", str(out), "--workers", "0"]
+    proc = subprocess.Popen([sys.executable, *args, "--quiet"])
+    deadline = time.monotonic() + 60
+    while len(list(out.glob("runs/*/summary.json"))) < 3 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    stored = [p.parent for p in out.glob("runs/*/summary.json")]
+    assert 3 <= len(stored) < 12
+    for folder in stored:  # every stored run is complete: all three files parse
+        for name in ("summary.json", "metrics.json", "scenario.json"):
+            json.loads((folder / name).read_text())
+    resumed = run_campaign(load_campaign(path), out, workers=0)
+    assert resumed.skipped == len(stored) and resumed.executed == 12 - len(stored)
 
 
 def test_results_table_and_report(tmp_path):

@@ -12,7 +12,8 @@ Columns, in order (empty cell = not applicable or not available; booleans as 0/1
   ``wind_sigma_n`` (N), ``mass_scale``, ``inertia_scale``, ``cf_scale``, ``offset_{x,y,z}_m``
   (initial position minus the base's), ``noise_position_m``, ``noise_velocity_m_s``,
   ``noise_attitude_rad``, ``noise_rate_rad_s`` (sensor-noise sigmas);
-- tilt results: ``completed``, ``collision``, ``collision_obstacle``, ``collision_time_s``,
+- tilt results (``*_final`` = at the last sample: the collision time for a run that stopped
+  early): ``completed``, ``collision``, ``collision_obstacle``, ``collision_time_s``,
   ``simulated_time_s``, ``position_error_at_20s_m``, ``position_error_final_m``,
   ``position_error_max_m``, ``position_error_max_after_1s_m``, ``position_error_rms_m``,
   ``min_clearance_m``, ``solver_failures``, ``solver_nonsuccess_samples``,
