@@ -61,7 +61,7 @@ def _illumination(scenario_file: str) -> Callable[[], Diagram]:
         from tiltquad_drake.scenario import load_scenario
 
         scenario = load_scenario(DIAGRAM_DIR / scenario_file)
-        return build_illumination_diagram(scenario.illumination, seed=scenario.random_seed).diagram
+        return build_illumination_diagram(scenario.illumination).diagram
 
     return build
 
