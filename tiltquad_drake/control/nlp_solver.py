@@ -32,17 +32,21 @@ from tiltquad_drake.control.solvers import (
 )
 from tiltquad_drake.params import TiltQuadParams
 
-# SNOPT (7.4 in Drake). Optimality 1e-5 (default 2e-6): 6 function evaluations per solve and a
-# first input within ~0.1 N / 2e-3 N·m of a 1e-9 solve (p95 0.06 N); 1e-4 saves one evaluation
-# but lets the force drift by up to 0.9 N, 1e-6 costs two more (bench_nmpc_solve.py).
-# Verify level −1 skips SNOPT's finite-difference gradient check (the gradients are tested).
-# n = 95 > 75 selects limited-memory BFGS, measured faster here than full memory.
+# SNOPT (7.4 in Drake). Optimality 1e-5 (default 2e-6): 5–9 function evaluations per solve,
+# and the first input within 0.1 N / 2e-3 N·m of a 1e-9 solve (p95 0.06 N) open loop; 1e-4 saves
+# one evaluation but lets the force drift by up to 0.9 N, 1e-6 costs one or two more. Over the
+# nominal 25 s closed loop, 1e-4, 1e-5 and 1e-6 track identically (RMS 4.73 cm) at per-step
+# medians of 6.6, 7.5 and 8.8 ms. Verify level −1 skips SNOPT's finite-difference gradient check
+# (the gradients are tested). n = 95 > 75 selects limited-memory BFGS: measured faster here than
+# "Hessian full memory" (4.9 vs 6.5 ms) for the same evaluations.
 SNOPT_OPTIONS: dict[str, float | int] = {
     "Major optimality tolerance": 1e-5,
     "Major feasibility tolerance": 1e-6,
     "Verify level": -1,
 }
-# IPOPT: Drake passes no Hessian, so limited-memory quasi-Newton; tol is IPOPT's scaled NLP error.
+# IPOPT: Drake passes no Hessian, so limited-memory quasi-Newton (L-BFGS). ~16 evaluations and
+# ~45 ms per solve, nearly all inside IPOPT; the first input agrees with the tight SNOPT solve to
+# 1e-5 N. Unscaled it takes 350–560 evaluations and ~1 s, often hitting max_iter.
 IPOPT_OPTIONS: dict[str, float | int | str] = {
     "hessian_approximation": "limited-memory",
     "tol": 1e-6,
@@ -136,10 +140,14 @@ class NlpSolver:
     The defects are one generic constraint whose callback returns values and the exact
     Jacobian (:class:`Rk4Defects`); the cost is two ``QuadraticCost`` terms (states; inputs with
     the rate term); the room bounds are one ``BoundingBoxConstraint`` on the positions of
-    x_1..x_N. The quaternion's unit norm is not a constraint: the states are fixed by x_0 and
-    the inputs through the defects, and RK4 with the model's λ(1 − |q|²)q term keeps |q| = 1 to
-    ~1e-9 over the horizon; a norm equality would be redundant with the defects (dependent
-    constraint gradients at the solution), which SQP and interior-point methods handle badly.
+    x_1..x_N.
+
+    Quaternion: the references are flipped to the hemisphere of the measured q before the cost
+    is set (q and −q are one attitude; :func:`~.ocp.align_reference_quaternions`). Its unit norm
+    is not a constraint: the states are fixed by x_0 and the inputs through the defects, and RK4
+    with the model's λ(1 − |q|²)q term keeps |q| = 1 to 1e-8 over the horizon even at 1 rad/s
+    (tests); a norm equality would be redundant with the defects (dependent constraint gradients
+    at the solution), which SQP and interior-point methods handle badly.
     """
 
     def __init__(self, config: NmpcConfig, params: TiltQuadParams) -> None:
