@@ -5,6 +5,8 @@
   starts (one simulation per core; a threaded BLAS on 13×13 matrices only adds contention).
 - ``scheduler="tcp://HOST:PORT"``: the same tasks on an existing cluster. Its workers need this
   package installed; they share nothing else with the client (records come back as results).
+  ``dask worker`` started with its nanny (the default) sets the thread variables to 1 itself
+  (``distributed.nanny.pre-spawn-environ``).
 - ``workers=0``: no Dask, the runs one after another in this process (debugging, tests).
 
 Each finished run is written at once (:class:`.store.RunStore`), so an interrupted campaign
@@ -97,8 +99,10 @@ def run_campaign(
     opened = time.perf_counter()
     start = opened
     records: list[dict[str, Any]] = []
-    if progress is not None:
-        progress(done, total, None)
+
+    def begin() -> None:
+        if progress is not None:
+            progress(done, total, None)
 
     def finish(spec: RunSpec, record: dict[str, Any]) -> None:
         nonlocal done
@@ -108,8 +112,9 @@ def run_campaign(
         if progress is not None:
             progress(done, total, record)
 
-    if client is None and workers == 0 and scheduler is None:
-        n_workers, address = 0, "in-process"
+    if not pending or (client is None and workers == 0 and scheduler is None):
+        n_workers, address = 0, "in-process"  # also when all is stored: no cluster needed
+        begin()
         for spec in pending:
             finish(spec, run_spec(spec, keep_logs))
         end = time.perf_counter()
@@ -118,6 +123,7 @@ def run_campaign(
             start = time.perf_counter()  # throughput excludes the cluster's start-up
             n_workers = len(active.scheduler_info().get("workers", {}))
             address = str(active.scheduler.address)
+            begin()
             _run_on(active, pending, keep_logs, finish)
             end = time.perf_counter()
     execution = Execution(
