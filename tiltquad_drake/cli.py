@@ -45,6 +45,11 @@ def simulate_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario YAML")
     p.add_argument("--out", type=Path, help="output folder (default out/<scenario name>/)")
     p.add_argument("--solver", choices=SOLVERS, help="override the NMPC back end")
+    p.add_argument(
+        "--input-target",
+        choices=("zero", "hover"),
+        help="override the NMPC's input-cost target (zero: the reference code's)",
+    )
     p.add_argument("--seed", type=_nonnegative_int, help="override the scenario's random_seed")
     p.add_argument("--duration", type=_positive_float, help="simulate only this long (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -68,10 +73,13 @@ def simulate_main(argv: list[str] | None = None) -> int:
         scenario = load_scenario(args.scenario)
         if args.seed is not None:
             scenario.random_seed = args.seed
-        if args.solver is not None:
+        for flag, field in (("solver", "solver"), ("input_target", "input_target")):
+            value = getattr(args, flag)
+            if value is None:
+                continue
             if scenario.tilt is None:
-                raise ConfigError("--solver applies to tilting-quadrotor scenarios only")
-            scenario.tilt.nmpc.solver = args.solver
+                raise ConfigError(f"--{flag.replace('_', '-')} applies to tilt scenarios only")
+            setattr(scenario.tilt.nmpc, field, value)
             scenario.tilt.nmpc.validate()
         out = args.out or REPO / "out" / scenario.name
         result = run_scenario(scenario, out, args)
