@@ -1,0 +1,114 @@
+#!/usr/bin/env python3
+"""Closed-loop NMPC benchmark: the whole nominal 25 s scenario for each back end, JSON out.
+
+    python benchmarks/bench_nmpc.py [--solvers snopt ipopt rti] [--duration S]
+
+Each back end runs in a fresh subprocess (so peak memory and JIT/cache loading are its own).
+Per controller step: the whole discrete update (reference read, warm start, solve, extraction)
+and the solve alone, median / p95 / max in ms; ``max_after_first`` leaves out the first step,
+which pays for loading the compiled numba kernels. Also the run's wall time, real-time factor,
+peak RSS and the tracking figures of metrics.json.
+"""
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIO = REPO / "diagrams" / "tilt_nominal.yaml"
+
+
+def _stats_ms(seconds: np.ndarray) -> dict[str, float]:
+    ms = 1e3 * np.asarray(seconds, float)
+    return {
+        "median": round(float(np.median(ms)), 4),
+        "p95": round(float(np.percentile(ms, 95)), 4),
+        "max": round(float(np.max(ms)), 4),
+        "max_after_first": round(float(np.max(ms[1:])), 4),
+    }
+
+
+def run_one(solver: str, duration: float) -> dict:
+    """Simulate the nominal scenario with ``solver`` in this process; return its figures."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    sys.path.insert(0, str(REPO))
+    from tiltquad_drake import metrics
+    from tiltquad_drake.run import simulate_tilt
+    from tiltquad_drake.scenario import load_scenario
+
+    scenario = load_scenario(SCENARIO)
+    scenario.tilt.nmpc.solver = solver
+    start = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, log, facts = simulate_tilt(scenario, duration_s=duration)
+    total = time.perf_counter() - start
+    solved = log["solver_stats"][:, 0] > 0
+    m = metrics.tilt_metrics(
+        log,
+        duration_s=duration,
+        collision=facts["collision"],
+        solver_failures=facts["solver_failures"],
+        controller_step_s=facts["controller_step_s"],
+        wall_time_s=facts["wall_time_s"],
+    )
+    return {
+        "solver": solver,
+        "controller_step_ms": _stats_ms(facts["controller_step_s"]),
+        "solve_ms": _stats_ms(log["solver_stats"][solved, 0]),
+        "steps": int(facts["controller_step_s"].size),
+        "simulation_wall_s": round(facts["wall_time_s"], 3),
+        "build_and_simulate_wall_s": round(total, 3),
+        "real_time_factor": round(duration / facts["wall_time_s"], 3),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "tracking": {
+            key: m[key]
+            for key in (
+                "completed",
+                "position_error_rms",
+                "position_error_at_20s",
+                "position_error_final",
+                "position_error_max",
+                "orientation_error_final",
+                "solver_failures",
+            )
+        },
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--solvers", nargs="+", default=["snopt", "ipopt", "rti"])
+    parser.add_argument("--duration", type=float, default=25.0)
+    parser.add_argument("--one", help=argparse.SUPPRESS)  # child mode
+    args = parser.parse_args()
+    if args.one:
+        print(json.dumps(run_one(args.one, args.duration)))
+        return
+    results = {}
+    for solver in args.solvers:
+        out = subprocess.run(
+            [sys.executable, __file__, "--one", solver, "--duration", str(args.duration)],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
+        results[solver] = json.loads(out.stdout.strip().splitlines()[-1])
+    if "rti" in results and "snopt" in results:
+        a = results["rti"]["tracking"]["position_error_rms"]
+        b = results["snopt"]["tracking"]["position_error_rms"]
+        results["rti_vs_snopt_rms_difference_m"] = round(abs(a - b), 6)
+    results["machine"] = {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
+    print(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()
