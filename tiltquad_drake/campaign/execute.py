@@ -55,6 +55,7 @@ class Execution:
 
     @property
     def runs_per_minute(self) -> float | None:
+        """Executed runs per minute of :attr:`wall_time_s` (None if nothing ran)."""
         return (
             60.0 * self.executed / self.wall_time_s if self.executed and self.wall_time_s else None
         )

@@ -219,6 +219,7 @@ def _illumination_kept(ok: list[dict[str, Any]], kind: str) -> dict[str, Any]:
 
 
 def write_summary(summary: dict[str, Any], path: str | Path) -> None:
+    """Write :func:`summarize`'s figures as ``summary.json`` (atomically)."""
     write_json_atomic(path, summary)
 
 

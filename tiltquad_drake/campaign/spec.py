@@ -56,6 +56,7 @@ class RunSpec:
 
     @property
     def duration_s(self) -> float:
+        """Simulated seconds (the varied scenario's ``simulation_duration``)."""
         return float(self.scenario.simulation_duration)
 
 

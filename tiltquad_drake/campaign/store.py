@@ -40,6 +40,7 @@ class RunStore:
         self.root = Path(root)
 
     def run_dir(self, key: str) -> Path:
+        """``DIR/runs/<key>``."""
         return self.root / "runs" / key
 
     def stored(self, key: str, *, retry_failed: bool = False) -> bool:
@@ -71,6 +72,7 @@ class RunStore:
         return summary
 
     def write_manifest(self, campaign: Campaign) -> None:
+        """Write ``campaign.json``: the table is built from it and the stored runs alone."""
         runs = [
             {
                 "key": r.key,
@@ -91,6 +93,7 @@ class RunStore:
         write_json_atomic(self.root / "campaign.json", manifest)
 
     def read_manifest(self) -> dict[str, Any]:
+        """``campaign.json`` as written by :meth:`write_manifest`."""
         manifest = self._read(self.root / "campaign.json")
         if manifest is None:
             from tiltquad_drake.errors import ConfigError
@@ -99,9 +102,11 @@ class RunStore:
         return manifest
 
     def write_execution(self, facts: dict[str, Any]) -> None:
+        """Write ``execution.json`` (what the last :func:`.execute.run_campaign` did)."""
         write_json_atomic(self.root / "execution.json", facts)
 
     def read_execution(self) -> dict[str, Any] | None:
+        """``execution.json``, or None before the first execution."""
         return self._read(self.root / "execution.json")
 
     @staticmethod
