@@ -11,6 +11,7 @@ per configuration, so nothing is skipped. Per configuration:
 - ``worker_cpu_utilisation``: each worker process's CPU seconds / that time (1.0 = one core
   fully busy), from ``psutil`` inside the workers: the evidence that both cores work;
 - ``machine_cpu_percent``: mean busy % per core over the run (includes anything else running);
+  ``other_load_cores``: that minus this benchmark's processes, i.e. cores taken by others;
 - ``distinct_workers``: how many worker processes executed runs.
 
 ``load_average_before`` says how busy the machine was before each configuration.
@@ -75,6 +76,7 @@ def measure(campaign: Any, workers: int) -> dict[str, Any]:
     load = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="bench-campaign-") as out:
         sampler = _CpuSampler()
+        client_cpu0 = _process_cpu_s()
         if workers == 0:
             _warm_up()
             cpu0 = {"in-process": _process_cpu_s()}
@@ -89,7 +91,9 @@ def measure(campaign: Any, workers: int) -> dict[str, Any]:
                 ex = run_campaign(campaign, out, client=client)
                 cpu1 = client.run(_process_cpu_s)
         machine = sampler.stop()
+        client_cpu = (_process_cpu_s() - client_cpu0) / ex.wall_time_s
     utilisation = {w: round((cpu1[w] - cpu0[w]) / ex.wall_time_s, 3) for w in cpu0}
+    ours = sum(utilisation.values()) + (client_cpu if workers else 0.0)
     return {
         "workers": workers,
         "runs": ex.executed,
@@ -100,6 +104,7 @@ def measure(campaign: Any, workers: int) -> dict[str, Any]:
         "concurrency": round(ex.concurrency, 3),
         "worker_cpu_utilisation": sorted(utilisation.values()),
         "machine_cpu_percent": machine,
+        "other_load_cores": round(max(sum(machine) / 100.0 - ours, 0.0), 2),
         "distinct_workers": len(ex.worker_ids),
         "load_average_before": [round(x, 2) for x in load],
     }
