@@ -1,13 +1,13 @@
-"""Simulate one illumination scenario and write ``log.npz``, ``metrics.json`` and figures.
+"""Simulate one illumination scenario; write ``log.npz``, ``metrics.json``, figures, replay.html.
 
 ``log.npz`` arrays (one row per controller period, sampled just before each MPC update):
 ``time`` (N), ``state`` (N×12), ``reference`` (N×12, the follow reference at that instant),
 ``u`` (N×4), ``solver_stats`` (N×8, ``STATS_FIELDS``), ``timing`` (N×3, ``TIMING_FIELDS``,
 wall clock), ``vehicle_pose`` (N×4), ``vehicle_velocity`` (N×4), ``illumination_target``
 (N×3), ``spot`` (N×3), ``spot_offset`` (N×2), ``illuminance`` (N), ``off_nadir_angle`` (N),
-``lit_ellipse`` (N×6), and ``meta`` (a JSON string: name, seed, duration, the whole scenario,
-field names). Every array except ``timing`` is identical bit for bit between runs of the same
-scenario (nothing is random; ``seed`` is recorded for the campaign tools).
+``lit_ellipse`` (N×6), and ``meta`` (a JSON string: name, kind, seed, duration, the whole
+scenario, field names). Every array except ``timing`` is identical bit for bit between runs of
+the same scenario (nothing is random; ``seed`` is recorded for the campaign tools).
 """
 
 from __future__ import annotations
@@ -52,17 +52,20 @@ def run_illumination(
     quiet: bool = False,
     meshcat: Any = None,
     figures: bool = True,
+    replay: bool = True,
 ) -> dict:
     """Simulate ``config`` for ``duration_s`` and write the run's files into ``out_dir``.
 
     The run stops early (``completed`` false) if the quadrotor reaches the ground or its state
     stops being finite. With ``meshcat``, the scene module named in ``MESHCAT_HOOK`` is called
-    as ``add_illumination_scene(builder, systems, meshcat)`` when it exists. Returns the metrics.
+    as ``add_illumination_scene(builder, systems, meshcat)`` when it exists. ``replay`` writes
+    ``replay.html`` (recorded in ``meshcat``, or a short-lived loopback one). Returns the metrics.
     """
     config.validate()
     require_positive("duration_s", duration_s)
     out_dir = pathlib.Path(out_dir)
-    systems = build_illumination_diagram(config, decorate=_meshcat_decorator(meshcat))
+    decorate = _meshcat_decorator(meshcat, config.task.min_illuminance_lx)
+    systems = build_illumination_diagram(config, decorate=decorate)
     simulator = make_simulator(systems, config)
     plant_context = systems.plant.GetMyContextFromRoot(simulator.get_mutable_context())
     failure: list[str] = []
@@ -93,6 +96,7 @@ def run_illumination(
     log["completed"] = np.array(not failure)
     meta = {
         "name": name,
+        "kind": "illumination",
         "seed": int(seed),
         "duration_s": float(duration_s),
         "mode": config.mpc.mode,
@@ -119,6 +123,10 @@ def run_illumination(
         from tiltquad_drake.illumination.plots import save_run_figures
 
         save_run_figures(log, config, out_dir, title=f"{name} (mode {config.mpc.mode})")
+    if replay:
+        from tiltquad_drake.viz.illumination_scene import publish_illumination_run
+
+        publish_illumination_run(meshcat, log, meta, html_path=out_dir / "replay.html")
     return metrics
 
 
@@ -167,7 +175,7 @@ def _chunks(duration_s: float) -> list[float]:
     return [float(s) for s in stops]
 
 
-def _meshcat_decorator(meshcat: Any) -> Decorate | None:
+def _meshcat_decorator(meshcat: Any, min_illuminance_lx: float) -> Decorate | None:
     if meshcat is None:
         return None
     import importlib
@@ -182,4 +190,6 @@ def _meshcat_decorator(meshcat: Any) -> Decorate | None:
             stacklevel=3,
         )
         return None
-    return lambda builder, systems: func(builder, systems, meshcat)
+    return lambda builder, systems: func(
+        builder, systems, meshcat, min_illuminance_lx=min_illuminance_lx
+    )
