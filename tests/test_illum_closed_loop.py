@@ -98,14 +98,13 @@ def test_paper_bounds_never_bind_so_paper_flies_like_none(runs):
 
 def test_runs_are_reproducible_bit_for_bit(tmp_path):
     config = IlluminationScenario()
-    logs = []
     for i in range(2):
         run_illumination(config, name="r", seed=0, duration_s=1.5, out_dir=tmp_path / str(i),
-                         quiet=True, figures=False)  # fmt: skip
-        logs.append(np.load(tmp_path / str(i) / "log.npz"))
-    for key in logs[0].files:
-        if key != "timing":  # wall-clock solve times
-            assert np.array_equal(logs[0][key], logs[1][key]), key
+                         quiet=True, figures=False, replay=False)  # fmt: skip
+    # Wall-clock solve times live in timing.npz, so the log itself is byte-identical.
+    assert (tmp_path / "0" / "log.npz").read_bytes() == (tmp_path / "1" / "log.npz").read_bytes()
+    with np.load(tmp_path / "0" / "timing.npz") as timing:
+        assert timing["timing"].shape[0] == timing["time"].shape[0] > 0
 
 
 def test_ground_contact_stops_the_run(tmp_path):

@@ -2,12 +2,13 @@
 
 ``log.npz`` arrays (one row per controller period, sampled just before each MPC update):
 ``time`` (N), ``state`` (N×12), ``reference`` (N×12, the follow reference at that instant),
-``u`` (N×4), ``solver_stats`` (N×8, ``STATS_FIELDS``), ``timing`` (N×3, ``TIMING_FIELDS``,
-wall clock), ``vehicle_pose`` (N×4), ``vehicle_velocity`` (N×4), ``illumination_target``
-(N×3), ``spot`` (N×3), ``spot_offset`` (N×2), ``illuminance`` (N), ``off_nadir_angle`` (N),
+``u`` (N×4), ``solver_stats`` (N×8, ``STATS_FIELDS``), ``vehicle_pose`` (N×4),
+``vehicle_velocity`` (N×4), ``illumination_target`` (N×3), ``spot`` (N×3), ``spot_offset``
+(N×2), ``illuminance`` (N), ``off_nadir_angle`` (N),
 ``lit_ellipse`` (N×6), and ``meta`` (a JSON string: name, kind, seed, duration, the whole
-scenario, field names). Every array except ``timing`` is identical bit for bit between runs of
-the same scenario (nothing is random; ``seed`` is recorded for the campaign tools).
+scenario, field names). The file is identical byte for byte between runs of the same scenario
+(nothing is random; ``seed`` is recorded for the campaign tools). The wall-clock ``timing``
+(N×3, ``TIMING_FIELDS``) is written to ``timing.npz`` beside it.
 """
 
 from __future__ import annotations
@@ -117,7 +118,10 @@ def run_illumination(
         simulated_time_s=sim_time,
         real_time_factor=sim_time / wall if wall > 0 else None,
     )
+    # Wall-clock solve times go to timing.npz so that log.npz is reproducible byte for byte.
+    timing = log.pop("timing")
     write_npz_atomic(out_dir / "log.npz", log)
+    write_npz_atomic(out_dir / "timing.npz", {"time": log["time"], "timing": timing})
     write_json_atomic(out_dir / "metrics.json", metrics)
     if figures:
         from tiltquad_drake.illumination.plots import save_run_figures
