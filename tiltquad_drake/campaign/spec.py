@@ -17,8 +17,9 @@ A campaign file is YAML (see ``diagrams/campaign_*.yaml``)::
 Every run's scenario is the base file with the overrides applied to its raw mapping and
 parsed again by :func:`tiltquad_drake.scenario.parse_scenario`, so a variation is checked by the
 same schema and ``validate()`` calls as a scenario file and an error names the group, the run
-and the field. (Re-parsing instead of mutating the dataclass keeps that one code path.) The whole
-campaign is expanded when it is loaded: a bad value fails before anything runs.
+and the field. (Re-parsing instead of mutating the dataclass keeps that one code path.) A run's
+scenario is named ``<base name>/<group>/<index>``; names are not part of the content key. The
+whole campaign is expanded when it is loaded: a bad value fails before anything runs.
 """
 
 from __future__ import annotations
@@ -173,7 +174,7 @@ def _expand_group(
                 raise ConfigError(f"{source}: '{where}.{axis}': {exc}") from None
     runs = []
     for index, combo in enumerate(itertools.product(*axes)):
-        overrides, label = dict(fixed), {}
+        overrides, label = {**fixed, "name": f"{base.name}/{name}/{index}"}, {}
         for choice in combo:
             overrides.update(choice.overrides)
             label.update(choice.label)

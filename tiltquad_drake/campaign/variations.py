@@ -67,7 +67,9 @@ def content_key(scenario: Scenario) -> str:
     """16 hex digits of SHA-256 over the scenario's content (its ``name`` excluded).
 
     Two runs with equal physics share a key whatever their campaign or group is called, so
-    results are content-addressed and a re-run finds what is already stored.
+    results are content-addressed and a re-run finds what is already stored. The code is not
+    part of the key: after changing the simulation, use a fresh output folder (or bump
+    :data:`KEY_VERSION` when stored results change meaning).
     """
     content = dataclasses.asdict(scenario)
     content.pop("name")
