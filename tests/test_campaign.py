@@ -287,3 +287,14 @@ def test_local_cluster_matches_in_process_results(tmp_path):
         b = json.loads((tmp_path / "dask" / "runs" / key / "summary.json").read_text())
         assert a["status"] == b["status"] and a["log_summary"] == b["log_summary"]
         assert a["worker"] != b["worker"]  # ran in a worker process, not here
+
+
+def test_illumination_campaign_runs_and_tabulates(tmp_path):
+    c = load_campaign(DIAGRAMS / "campaign_illumination.yaml", duration_s=0.5, limit=2)
+    assert run_campaign(c, tmp_path, workers=0).failed == 0
+    summary, _ = write_outputs(c, tmp_path)
+    rows = list(csv.DictReader(open(tmp_path / "results.csv")))
+    assert list(rows[0]) == columns("illumination") and summary["successes"] == 2
+    assert rows[0]["offset_x_m"] == "-4.0" and rows[0]["mode"] == "exact"
+    assert float(rows[0]["simulated_time_s"]) == pytest.approx(0.5)
+    assert rows[0]["solve_time_median_ms"] != ""

@@ -40,7 +40,10 @@ def run_spec(spec: RunSpec, keep_log: bool = False) -> dict[str, Any]:
             metrics = _simulate(spec, Path(tmp))
             log = dict(np.load(Path(tmp) / "log.npz", allow_pickle=False))
             timing = Path(tmp) / "timing.npz"
-            solve = dict(np.load(timing))["solve_time_s"] if timing.exists() else None
+            solve = None  # tilt runs: per-step solve times (s); illumination keeps its own
+            if timing.exists():
+                with np.load(timing) as archive:
+                    solve = archive["solve_time_s"] if "solve_time_s" in archive else None
             record["metrics"] = metrics
             record["log_summary"] = summarize_log(spec.scenario.kind, log, solve)
             if keep_log:
@@ -100,6 +103,7 @@ def _simulate(spec: RunSpec, out_dir: Path) -> dict[str, Any]:
             quiet=True,
             meshcat=None,
             figures=False,
+            replay=False,
         )
     from tiltquad_drake.run import run_tilt
 
