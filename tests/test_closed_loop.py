@@ -125,3 +125,13 @@ def test_same_scenario_and_seed_give_the_same_log_bytes(tmp_path):
     scenario.random_seed += 1
     run_tilt(scenario, tmp_path / "c", duration_s=1.0, figures=False, replay=False)
     assert a != (tmp_path / "c" / "log.npz").read_bytes()  # the seed reaches the wind
+
+
+def test_collision_is_recorded_when_the_run_flies_on(tmp_path):
+    scenario = _scenario("tilt_seed_path", solver="rti")
+    scenario.tilt.safety.stop_on_collision = False
+    result = run_tilt(scenario, tmp_path, duration_s=9.0, figures=False, replay=False)
+    m = result.metrics
+    assert m["collision"] and m["collision_obstacle"] == "window_sill"
+    assert not m["completed"] and m["simulated_time_s"] == pytest.approx(9.0)
+    assert m["min_clearance"] < 0

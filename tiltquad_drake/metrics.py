@@ -74,6 +74,8 @@ def tilt_metrics(
     after_1s = t >= 1.0
     simulated = float(t[-1]) if t.size else 0.0
     return {
+        # Ran the whole duration without touching the room (with stop_on_collision off, a
+        # run that flew through a wall reaches the end but is not completed).
         "completed": collision is None and simulated >= duration_s - 0.05,
         "collision": collision is not None,
         "collision_time": None if collision is None else collision["time"],

@@ -69,8 +69,9 @@ def simulate_tilt(
 ) -> tuple[TiltDiagram, dict[str, np.ndarray], dict[str, Any]]:
     """Simulate a tilting-quadrotor scenario; return the diagram, the log and run facts.
 
-    The run stops early (cleanly) when the collision cylinder touches the room and
-    ``safety.stop_on_collision`` is set. Facts: collision, solver failures, step times, wall time.
+    The first contact of the collision cylinder with the room is recorded; the run stops there
+    (cleanly) when ``safety.stop_on_collision`` is set, else flies on through the obstacle.
+    Facts: collision, solver failures, step times, wall time.
     """
     tilt = scenario.tilt
     duration = scenario.simulation_duration if duration_s is None else duration_s
@@ -95,10 +96,11 @@ def simulate_tilt(
             progress(t)
             next_report[0] = t + 0.25
         clearance = safety_port.Eval(built.safety.GetMyContextFromRoot(context))[CLEARANCE]
-        if clearance <= 0.0 and tilt.safety.stop_on_collision and collision is None:
+        if clearance <= 0.0 and collision is None:  # the first contact is recorded either way
             p = built.plant.GetOutputPort("state").Eval(built.plant.GetMyContextFromRoot(context))
             collision = {"time": float(t), "obstacle": built.safety.obstacle_at(p[0:3])}
-            return EventStatus.ReachedTermination(built.safety, f"collision at t = {t:.3f} s")
+            if tilt.safety.stop_on_collision:
+                return EventStatus.ReachedTermination(built.safety, f"collision at t = {t:.3f} s")
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)
