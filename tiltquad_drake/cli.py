@@ -55,7 +55,21 @@ def simulate_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--no-replay",
+        action="store_true",
+        help="skip replay.html (recording it needs a short-lived Meshcat server on localhost)",
+    )
     return p
+
+
+def _silence() -> None:
+    """--quiet: no Python warnings (the path's clearance note) and no Drake INFO lines."""
+    import logging
+    import warnings
+
+    warnings.simplefilter("ignore")
+    logging.getLogger("drake").setLevel(logging.WARNING)
 
 
 def _fail(prog: str, message: str) -> int:
@@ -67,12 +81,15 @@ def simulate_main(argv: list[str] | None = None) -> int:
     """Entry point of ``scripts/simulate.py``."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # tiny matrices: threads only add jitter
     args = simulate_parser().parse_args(argv)
+    if args.quiet:
+        _silence()
     from tiltquad_drake.scenario import load_scenario
 
     try:
         scenario = load_scenario(args.scenario)
         if args.seed is not None:
             scenario.random_seed = args.seed
+            scenario.validate()
         for flag, field in (("solver", "solver"), ("input_target", "input_target")):
             value = getattr(args, flag)
             if value is None:
@@ -112,6 +129,7 @@ def run_scenario(scenario: Any, out: Path, args: argparse.Namespace) -> dict[str
             quiet=args.quiet,
             meshcat=meshcat,
             figures=not args.no_figures,
+            replay=not args.no_replay,
         )
     from tiltquad_drake.run import run_tilt
 
@@ -133,6 +151,7 @@ def run_scenario(scenario: Any, out: Path, args: argparse.Namespace) -> dict[str
             duration_s=duration,
             progress=progress,
             figures=not args.no_figures,
+            replay=not args.no_replay,
             meshcat=meshcat,
         )
     finally:

@@ -133,6 +133,9 @@ def build_tilt_diagram(
             DroneLiveView(
                 meshcat,
                 room,
+                # On the controller's grid: extra publish times would add integrator step
+                # boundaries and change the simulated trajectory (at the 1e-8 level).
+                publish_period_s=ts,
                 reference_m=planner.positions_m,
                 waypoints_m=np.asarray(config.planner.waypoints_m, float),
             ),

@@ -2,8 +2,11 @@
 
 A log is an uncompressed NumPy ``.npz`` archive, reproducible bit for bit for a given scenario
 and seed (wall-clock figures live in the run's ``timing.npz`` and ``metrics.json`` instead).
-Every signal is sampled at the controller period on one shared time grid (``time``, shape
-(T,)); a signal of width n has shape (T, n).
+Every signal is sampled at the controller period on one shared time grid, just before that
+time's controller update: ``state[k]`` is the state at ``time[k]``, while ``wrench_command[k]``
+and ``solver_stats[k]`` are the values held over the interval ending at ``time[k]`` (the update
+at ``time[k-1]``; row 0 holds the initial hover wrench, status 0, before any solve). The
+grid is ``time``, shape (T,); a signal of width n has shape (T, n).
 ``meta`` is a JSON string (0-d unicode array) describing the run.
 
 Tilting-quadrotor runs (``meta["kind"] == "tilt"``):

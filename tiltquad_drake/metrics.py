@@ -59,11 +59,13 @@ def tilt_metrics(
     solver_failures: int,
     controller_step_s: np.ndarray,
     wall_time_s: float,
+    failure: str | None = None,
 ) -> dict[str, Any]:
     """The metrics of ``metrics.json`` for a tilting-quadrotor run.
 
     ``collision`` is None or {"time": s, "obstacle": name}; ``controller_step_s`` are the
-    measured wall times of the controller's discrete updates (s).
+    measured wall times of the controller's discrete updates (s); ``failure`` is the message of
+    an exception that stopped the simulation, if any.
     """
     t = log["time"]
     e_p = position_error(log)
@@ -76,7 +78,8 @@ def tilt_metrics(
     return {
         # Ran the whole duration without touching the room (with stop_on_collision off, a
         # run that flew through a wall reaches the end but is not completed).
-        "completed": collision is None and simulated >= duration_s - 0.05,
+        "completed": collision is None and failure is None and simulated >= duration_s - 0.05,
+        "failure": failure,
         "collision": collision is not None,
         "collision_time": None if collision is None else collision["time"],
         "collision_obstacle": None if collision is None else collision["obstacle"],

@@ -16,6 +16,7 @@ import numpy as np  # noqa: E402
 from tiltquad_drake import metrics  # noqa: E402
 from tiltquad_drake.io import save_figure_atomic  # noqa: E402
 from tiltquad_drake.quaternion import euler_xyz  # noqa: E402
+from tiltquad_drake.systems.voliro_allocator import wrap_to_window  # noqa: E402
 
 AXES = ("x", "y", "z")
 FIGURE_NAMES = (
@@ -36,6 +37,19 @@ def _readable_limits(ax, min_span: float = 0.1) -> None:  # noqa: ANN001
     if high - low < min_span * 1e-3:
         mid = 0.5 * (low + high)
         ax.set_ylim(mid - min_span / 2, mid + min_span / 2)
+
+
+def _zoom_past_start(ax, t: np.ndarray, values: np.ndarray, after_s: float = 0.5) -> None:  # noqa: ANN001
+    """Scale the y-axis to the data after ``after_s``: the first steps' transient (the vehicle
+    at rest, the reference already moving) is ~10× larger than the rest and would hide it."""
+    late = values[t >= after_s]
+    if late.size == 0 or np.ptp(values) <= 1.5 * np.ptp(late):
+        return
+    lo, hi = float(np.min(late)), float(np.max(late))
+    pad = 0.1 * max(hi - lo, 1e-3 * max(abs(lo), abs(hi), 1.0))
+    ax.set_ylim(lo - pad, hi + pad)
+    ax.text(0.01, 0.97, f"y zoomed to t ≥ {after_s} s", transform=ax.transAxes, fontsize=7,
+            va="top", color="grey")  # fmt: skip
 
 
 def _tracking(ax_row, t, actual, reference, labels, unit) -> None:  # noqa: ANN001
@@ -117,18 +131,24 @@ def plot_tilt_run(log: dict[str, np.ndarray], title: str, out_dir: Path) -> list
         ax.set_ylabel(names[i])
         ax.grid(alpha=0.3)
         _readable_limits(ax)
+        both = np.column_stack([log["wrench_actual"][:, i], log["wrench_command"][:, i]])
+        _zoom_past_start(ax, t, both)
     axs[0, 0].legend(loc="best", fontsize=8)
     for ax in axs[1]:
         ax.set_xlabel("time [s]")
     fig.suptitle(f"{title}: optimal vs actual body wrench (Fig. 12)")
     paths.append(_save(fig, out_dir, "wrench.png"))
 
+    # Tilts near hover straddle atan2's ±π cut; show them in [0, 2π) around the hover tilt π.
+    tilt = wrap_to_window(log["tilt_angles"], np.pi)
     fig, axs = plt.subplots(2, 1, sharex=True, figsize=(8, 7))
     for i in range(4):
         axs[0].plot(t, log["rotor_speed_squared"][:, i], lw=1.2, label=f"rotor {i + 1}")
-        axs[1].plot(t, log["tilt_angles"][:, i], lw=1.2, label=f"rotor {i + 1}")
+        axs[1].plot(t, tilt[:, i], lw=1.2, label=f"rotor {i + 1}")
+    _zoom_past_start(axs[0], t, log["rotor_speed_squared"])
+    _zoom_past_start(axs[1], t, tilt)
     axs[0].set_ylabel("u_ω = |ω_r| ω_r [(rad/s)²]")
-    axs[1].set_ylabel("tilt angle α [rad]")
+    axs[1].set_ylabel("tilt angle α [rad], wrapped to [0, 2π)")
     axs[1].set_xlabel("time [s]")
     for ax in axs:
         ax.grid(alpha=0.3)

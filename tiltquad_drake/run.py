@@ -4,8 +4,10 @@ Outputs in the run folder (each written atomically):
 
 - ``log.npz``: every logged signal on the controller's time grid (:mod:`.log_format`); the same
   scenario and seed give the same bytes.
-- ``timing.npz``: wall-clock measurements (``time``, ``solve_time_s``, ``controller_step_s``),
-  kept apart from the log because they differ from run to run.
+- ``timing.npz``: wall-clock measurements, kept apart from the log because they differ from
+  run to run: ``solve_time_s`` on the log's ``time`` grid (like ``solver_stats``, the solve
+  whose result was held up to that sample), and ``controller_step_s`` (the whole discrete
+  update) on its own grid ``update_time`` (one entry per update, at k·Ts).
 - ``metrics.json``: the figures of :func:`tiltquad_drake.metrics.tilt_metrics`.
 - PNG figures (:mod:`.plots`) and ``replay.html`` (Meshcat animation, one offline file).
 """
@@ -71,7 +73,9 @@ def simulate_tilt(
 
     The first contact of the collision cylinder with the room is recorded; the run stops there
     (cleanly) when ``safety.stop_on_collision`` is set, else flies on through the obstacle.
-    Facts: collision, solver failures, step times, wall time.
+    An exception inside the simulation (integrator failure, non-finite signal) also stops the
+    run without raising; its message is the ``failure`` fact.
+    Facts: collision, failure, solver failures, step times, wall time.
     """
     tilt = scenario.tilt
     duration = scenario.simulation_duration if duration_s is None else duration_s
@@ -109,9 +113,14 @@ def simulate_tilt(
     gc.collect()
     gc.freeze()
     start = time.perf_counter()
+    failure = None
     try:
         simulator.Initialize()
         simulator.AdvanceTo(duration)
+    except (RuntimeError, ValueError, ArithmeticError) as exc:
+        # An integrator failure or a non-finite signal caught by a system's input check: the
+        # run stops here, but what was logged so far is kept and the reason reported.
+        failure = f"{type(exc).__name__} at t = {root.get_time():.3f} s: {exc}".splitlines()[0]
     finally:
         gc.unfreeze()
     wall = time.perf_counter() - start
@@ -121,6 +130,7 @@ def simulate_tilt(
     log = _collect_log(built, root)
     facts = {
         "collision": collision,
+        "failure": failure,
         "wall_time_s": wall,
         "solver_failures": _controller_value(built, root, "failure_count", 0),
         "controller_step_s": np.asarray(
@@ -178,6 +188,9 @@ def run_tilt(
         "arm_length_m": tilt.vehicle.arm_length_m,
         "rotor_radius_m": tilt.vehicle.rotor_radius_m,
         "collision": facts["collision"],
+        "failure": facts["failure"],
+        # A wall-clock time limit makes fallbacks depend on machine load.
+        "reproducible": tilt.nmpc.time_limit_s == 0,
     }
     metrics = tilt_metrics(
         {**log, "solver_stats": np.column_stack([solve_time, log["solver_stats"][:, 1:]])},
@@ -186,16 +199,19 @@ def run_tilt(
         solver_failures=facts["solver_failures"],
         controller_step_s=facts["controller_step_s"],
         wall_time_s=facts["wall_time_s"],
+        failure=facts["failure"],
     )
     out_dir = Path(out_dir)
     files = [out_dir / "log.npz", out_dir / "timing.npz", out_dir / "metrics.json"]
     write_npz_atomic(files[0], {**log, "meta": pack_meta(meta)})
+    steps = facts["controller_step_s"]
     write_npz_atomic(
         files[1],
         {
             "time": log["time"],
             "solve_time_s": solve_time,
-            "controller_step_s": facts["controller_step_s"],
+            "update_time": np.arange(steps.size) * tilt.nmpc.sample_period_s,
+            "controller_step_s": steps,
         },
     )
     write_json_atomic(files[2], metrics)

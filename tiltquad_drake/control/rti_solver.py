@@ -46,6 +46,7 @@ from tiltquad_drake.control.solvers import (
     STATUS_TIME_LIMIT,
     SolveResult,
 )
+from tiltquad_drake.dynamics import hover_state
 from tiltquad_drake.params import TiltQuadParams
 
 # Keys of RtiSolver.path_counts: which QP path produced each step.
@@ -99,9 +100,22 @@ class RtiSolver:
         self._side = np.zeros(nc, dtype=np.int64)
         program_solver = "clarabel" if self._backend == "clarabel" else "osqp"
         self._program = CondensedQpProgram(nv, nc, program_solver, qp_tolerance)
+        self._warm_up(params)
         self.path_counts = dict.fromkeys(PATHS, 0)
         self.last_path = ""
         self.last_error = ""
+
+    def _warm_up(self, params: TiltQuadParams) -> None:
+        """Solve once at hover so loading the compiled kernels (~0.3 s, more on a first
+        compile) happens here and not inside the first control step, where it would blow any
+        time limit. A bound-active variant exercises the active-set kernel too."""
+        N = self._data.horizon
+        u = params.hover_wrench()
+        for z in (1.0, self._data.position_lower_m[2]):
+            x0 = hover_state(np.array([1.0, 1.0, z]))
+            refs = np.tile(x0, (N, 1))
+            refs[:, 2] -= 0.5  # below the floor for the second pass: the bound becomes active
+            self._iterate(x0, refs, u, np.tile(u, (N, 1)), np.tile(x0, (N + 1, 1)))
 
     @property
     def data(self) -> OcpData:
