@@ -12,16 +12,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from tiltquad_drake.cli import REPO, _Parser, _positive_float  # noqa: E402
+from tiltquad_drake.cli import REPO, OneLineParser, positive_float  # noqa: E402
 from tiltquad_drake.compare import compare_tilt  # noqa: E402
 from tiltquad_drake.control.config import SOLVERS  # noqa: E402
 
 
 def main() -> int:
-    parser: argparse.ArgumentParser = _Parser(prog="compare.py", description=__doc__)
+    parser: argparse.ArgumentParser = OneLineParser(prog="compare.py", description=__doc__)
     parser.add_argument("--solver", choices=SOLVERS, help="override every scenario's solver")
     parser.add_argument("--out", type=Path, default=REPO / "out" / "compare")
-    parser.add_argument("--duration", type=_positive_float, help="shorten every run (s)")
+    parser.add_argument("--duration", type=positive_float, help="shorten every run (s)")
     args = parser.parse_args()
     compare_tilt(args.out, solver=args.solver, duration_s=args.duration)
     print((args.out / "compare.md").read_text())

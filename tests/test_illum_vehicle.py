@@ -115,7 +115,7 @@ def test_unknown_field_is_a_config_error(tmp_path):
 
 
 def test_contradictory_illuminance_names_the_fields(tmp_path):
-    path = write(tmp_path, "illumination:\n  task: {min_illuminance_lx: 500}\n")
+    path = write(tmp_path, "name: s\nillumination:\n  task: {min_illuminance_lx: 500}\n")
     with pytest.raises(
         ConfigError, match="task.min_illuminance_lx.*lamp.intensity_cd.*follow_height"
     ):

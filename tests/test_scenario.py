@@ -61,9 +61,10 @@ def test_missing_file():
         load_scenario("/nonexistent/scenario.yaml")
 
 
-@pytest.mark.parametrize("path", sorted(DIAGRAMS.glob("*.yaml")), ids=lambda p: p.name)
-def test_every_shipped_scenario_loads(path):
-    if path.name.startswith("campaign_"):
-        pytest.skip("campaign files have their own schema")
+SCENARIO_FILES = sorted(p for p in DIAGRAMS.glob("*.yaml") if not p.name.startswith("campaign_"))
+
+
+@pytest.mark.parametrize("path", SCENARIO_FILES, ids=lambda p: p.name)
+def test_every_shipped_scenario_loads(path):  # campaign_*.yaml have their own schema
     scenario = load_scenario(path)
     assert scenario.name == path.stem

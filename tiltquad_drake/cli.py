@@ -18,7 +18,9 @@ REPO = Path(__file__).resolve().parent.parent
 DEFAULT_SCENARIO = REPO / "diagrams" / "tilt_nominal.yaml"
 
 
-class _Parser(argparse.ArgumentParser):
+class OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a bad flag in one line and exits with code 2."""
+
     def error(self, message: str) -> None:  # one line, exit 2
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(2)
@@ -31,7 +33,7 @@ def _nonnegative_int(text: str) -> int:
     return value
 
 
-def _positive_float(text: str) -> float:
+def positive_float(text: str) -> float:
     value = float(text)
     if not value > 0 or value != value or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
@@ -41,7 +43,7 @@ def _positive_float(text: str) -> float:
 def simulate_parser() -> argparse.ArgumentParser:
     from tiltquad_drake.control.config import SOLVERS
 
-    p = _Parser(prog="simulate.py", description="Simulate a scenario file from diagrams/.")
+    p = OneLineParser(prog="simulate.py", description="Simulate a scenario file from diagrams/.")
     p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario YAML")
     p.add_argument("--out", type=Path, help="output folder (default out/<scenario name>/)")
     p.add_argument("--solver", choices=SOLVERS, help="override the NMPC back end")
@@ -51,7 +53,7 @@ def simulate_parser() -> argparse.ArgumentParser:
         help="override the NMPC's input-cost target (zero: the reference code's)",
     )
     p.add_argument("--seed", type=_nonnegative_int, help="override the scenario's random_seed")
-    p.add_argument("--duration", type=_positive_float, help="simulate only this long (s)")
+    p.add_argument("--duration", type=positive_float, help="simulate only this long (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")

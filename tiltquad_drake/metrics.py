@@ -32,7 +32,8 @@ def angular_velocity_error(log: dict[str, np.ndarray]) -> np.ndarray:
     return np.linalg.norm(log["state"][:, 10:13] - log["reference"][:, 10:13], axis=1)
 
 
-def _percentiles_ms(seconds: np.ndarray) -> dict[str, float | None]:
+def percentiles_ms(seconds: np.ndarray) -> dict[str, float | None]:
+    """{median, p95, max} in ms of durations in seconds (None entries when empty)."""
     if seconds.size == 0:
         return {"median": None, "p95": None, "max": None}
     ms = 1e3 * seconds
@@ -95,8 +96,8 @@ def tilt_metrics(
         "orientation_error_final": float(e_q[-1]),
         "orientation_error_max": float(np.max(e_q)),
         "body_force_final": np.mean(log["wrench_command"][last_s, 0:3], axis=0).tolist(),
-        "solve_time_ms": _percentiles_ms(stats[solved, 0]),
-        "controller_step_ms": _percentiles_ms(np.asarray(controller_step_s, float)),
+        "solve_time_ms": percentiles_ms(stats[solved, 0]),
+        "controller_step_ms": percentiles_ms(np.asarray(controller_step_s, float)),
         "solver_failures": int(solver_failures),
         "solver_nonsuccess_samples": int(np.sum(stats[:, 1] != STATUS_SUCCESS)),
         "allocator_saturated_samples": int(np.sum(np.any(log["allocator_saturated"] > 0.5, 1))),

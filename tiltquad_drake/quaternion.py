@@ -23,11 +23,6 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     )
 
 
-def quat_conjugate(q: np.ndarray) -> np.ndarray:
-    """Conjugate (the inverse for a unit quaternion)."""
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
 def rotation_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrix R(q) (body to world) of a unit quaternion."""
     w, x, y, z = q
@@ -46,12 +41,6 @@ def quat_from_axis_angle(axis: np.ndarray, angle_rad: float) -> np.ndarray:
     axis = axis / np.linalg.norm(axis)
     half = 0.5 * angle_rad
     return np.concatenate([[np.cos(half)], np.sin(half) * axis])
-
-
-def quat_error_angle(q: np.ndarray, q_ref: np.ndarray) -> float:
-    """Rotation angle (rad, in [0, π]) between two attitudes; q and −q count as the same."""
-    dot = abs(float(np.dot(q, q_ref))) / (np.linalg.norm(q) * np.linalg.norm(q_ref))
-    return 2.0 * float(np.arccos(min(1.0, dot)))
 
 
 def euler_xyz(q: np.ndarray) -> np.ndarray:

@@ -13,16 +13,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from tiltquad_drake.cli import REPO, OneLineParser
 from tiltquad_drake.errors import ConfigError
 
-REPO = Path(__file__).resolve().parents[2]
 PROG = "campaign.py"
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
-        raise SystemExit(2)
 
 
 def _count(text: str) -> int:
@@ -46,7 +40,9 @@ def _seconds(text: str) -> float:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description="Run a robustness campaign (diagrams/campaign_*.yaml).")
+    p = OneLineParser(
+        prog=PROG, description="Run a robustness campaign (diagrams/campaign_*.yaml)."
+    )
     p.add_argument("campaign", help="campaign YAML")
     p.add_argument("--out", type=Path, help="output folder (default out/campaigns/<campaign>)")
     p.add_argument("--workers", type=_count, help="local worker processes (default: all cores; "

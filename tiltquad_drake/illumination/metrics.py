@@ -25,6 +25,7 @@ import numpy as np
 from tiltquad_drake.illumination.config import IlluminationScenario
 from tiltquad_drake.illumination.constraints import paper_bounds
 from tiltquad_drake.illumination.illumination_mpc import STATS_FIELDS, TIMING_FIELDS
+from tiltquad_drake.metrics import percentiles_ms
 
 UNITS = {
     "u1_settling_time": "s",
@@ -63,17 +64,6 @@ def settling_time(t: np.ndarray, u: np.ndarray, band_fraction: float = 0.02) -> 
     band = band_fraction * float(dev.max())
     outside = np.nonzero(dev > max(band, 1e-12))[0]
     return float(t[outside[-1]]) if outside.size else 0.0
-
-
-def _percentiles_ms(values_s: np.ndarray) -> dict:
-    v = np.asarray(values_s, dtype=float) * 1e3
-    if v.size == 0:
-        return {"median": None, "p95": None, "max": None}
-    return {
-        "median": float(np.median(v)),
-        "p95": float(np.percentile(v, 95)),
-        "max": float(v.max()),
-    }
 
 
 def _overshoot(error: np.ndarray) -> float:
@@ -153,10 +143,8 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
         "spot_jerk_rms": _rms_derivative(t, spot_rel, 3),
         "illuminance_min": float(illum.min()),
         "illuminance_final": float(illum[-1]),
-        "solve_time_ms": _percentiles_ms(timing[applied][solved, TIMING_FIELDS.index("qp_wall_s")]),
-        "step_time_ms": _percentiles_ms(
-            timing[applied][solved, TIMING_FIELDS.index("step_wall_s")]
-        ),
+        "solve_time_ms": percentiles_ms(timing[applied][solved, TIMING_FIELDS.index("qp_wall_s")]),
+        "step_time_ms": percentiles_ms(timing[applied][solved, TIMING_FIELDS.index("step_wall_s")]),
         "qp_iterations_median": float(np.median(iters[solved])) if solved.any() else None,
         "softened_steps": int(ran[:, s_idx["softened"]].sum()),
         "solver_failures": int(ran[-1, s_idx["failures"]]) if len(ran) else 0,

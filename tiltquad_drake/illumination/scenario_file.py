@@ -1,22 +1,14 @@
-"""Read an illumination scenario file: ``name``, ``random_seed``, ``simulation_duration`` and the
-``illumination:`` mapping (an :class:`IlluminationScenario`, fields override the defaults).
-
-The project-wide ``Scenario`` (``tiltquad_drake/scenario.py``) will carry the same mapping as
-``illumination: Optional[IlluminationScenario]``; this reader serves the illumination tools and
-tests until then and needs nothing from it.
-"""
+"""An illumination scenario file as the illumination tools want it: name, seed, duration and
+the :class:`IlluminationScenario`, read by the project's one loader
+(:func:`tiltquad_drake.scenario.load_scenario`), so a file means the same to every tool."""
 
 from __future__ import annotations
 
 import dataclasses
 import pathlib
 
-import yaml
-from pydrake.common.yaml import yaml_load_typed
-
 from tiltquad_drake.errors import ConfigError
 from tiltquad_drake.illumination.config import IlluminationScenario
-from tiltquad_drake.validation import require_positive
 
 
 @dataclasses.dataclass
@@ -30,32 +22,15 @@ class IlluminationRunSpec:
 
 
 def load_illumination_file(path: str | pathlib.Path) -> IlluminationRunSpec:
-    """Load and validate ``path``; every problem is a :class:`ConfigError` naming file and field."""
-    path = pathlib.Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as err:
-        raise ConfigError(f"{path}: cannot read scenario: {err}") from err
-    if not isinstance(raw, dict) or "illumination" not in raw:
-        raise ConfigError(f"{path}: expected a mapping with an 'illumination:' key")
-    unknown = set(raw) - {"name", "random_seed", "simulation_duration", "illumination"}
-    if unknown:
-        raise ConfigError(f"{path}: unknown top-level keys {sorted(unknown)}")
-    try:
-        config = yaml_load_typed(
-            schema=IlluminationScenario, filename=str(path), child_name="illumination"
-        )
-        config.validate()
-    except ConfigError as err:
-        raise ConfigError(f"{path}: {err}") from err
-    except RuntimeError as err:  # yaml_load_typed: unknown field or wrong type
-        raise ConfigError(f"{path}: illumination: {err}") from err
-    seed = raw.get("random_seed", 0)
-    if not isinstance(seed, int):
-        raise ConfigError(f"{path}: random_seed must be an integer, got {seed!r}")
-    duration = raw.get("simulation_duration", 15.0)
-    try:
-        duration = require_positive("simulation_duration", float(duration))
-    except (TypeError, ValueError) as err:
-        raise ConfigError(f"{path}: {err}") from err
-    return IlluminationRunSpec(str(raw.get("name", path.stem)), seed, duration, config)
+    """Load ``path`` with the project's one scenario loader and return its illumination part.
+
+    Every problem is a :class:`ConfigError` naming the file and the field.
+    """
+    from tiltquad_drake.scenario import load_scenario
+
+    scenario = load_scenario(path)
+    if scenario.illumination is None:
+        raise ConfigError(f"{path}: not an illumination scenario (needs an 'illumination:' key)")
+    return IlluminationRunSpec(
+        scenario.name, scenario.random_seed, scenario.simulation_duration, scenario.illumination
+    )
