@@ -247,3 +247,27 @@ def test_follow_reference_on_straight_road_and_arc():
     )  # fmt: skip
     assert ref[0, 6] == pytest.approx(-5.0 * 0.25 / quad.gravity_m_s2)
     assert ref[0, 11] == 0.25
+
+
+def test_non_finite_measurement_holds_the_input_and_counts_a_fallback():
+    config = IlluminationScenario()
+    mpc = make_mpc(config)
+    context = mpc.CreateDefaultContext()
+    good = start(0.0, -6.0, 5.0)
+    mpc.GetInputPort("state").FixValue(context, good)
+    mpc.GetInputPort("vehicle_pose").FixValue(context, [0.0, 0.0, 0.0, YAW])
+    mpc.GetInputPort("vehicle_velocity").FixValue(context, [0.0, 5.0, 0.0, 0.0])
+    step = mpc.CalcForcedDiscreteVariableUpdate
+    values = mpc.AllocateDiscreteVariables()
+    step(context, values)
+    context.SetDiscreteState(values)
+    u_before = mpc.GetOutputPort("u").Eval(context).copy()
+    bad = good.copy()
+    bad[4] = np.nan
+    mpc.GetInputPort("state").FixValue(context, bad)
+    step(context, values)  # must not raise
+    context.SetDiscreteState(values)
+    stats = mpc.GetOutputPort("solver_stats").Eval(context)
+    np.testing.assert_array_equal(mpc.GetOutputPort("u").Eval(context), u_before)
+    assert stats[STATS_FIELDS.index("fallback")] == 1.0
+    assert stats[STATS_FIELDS.index("failures")] == 1.0

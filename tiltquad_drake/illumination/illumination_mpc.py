@@ -24,7 +24,6 @@ from tiltquad_drake.illumination.linear_model import ModelCache
 from tiltquad_drake.illumination.params import LampParams, QuadrotorParams
 from tiltquad_drake.illumination.qp import CondensedQp, QpSolution
 from tiltquad_drake.illumination.reference import follow_reference
-from tiltquad_drake.validation import check_input_vector
 
 #: Entries of the ``solver_stats`` output (all deterministic).
 STATS_FIELDS = (
@@ -108,6 +107,8 @@ class IlluminationMpc(LeafSystem):
         self._models = ModelCache(
             quadrotor, mpc.period_s, P, M, np.radians(mpc.relinearize_yaw_step_deg)
         )
+        # Every yaw model now (~1.5 ms each), so no control step pays for a Linearize.
+        self._models.prebuild()
         self._hessians: dict[int, np.ndarray] = {}
         self._observer: Callable[[tuple, QpSolution], None] | None = None
         self._paper = paper_bounds(task, lamp) if mpc.mode == "paper" else None
@@ -118,10 +119,10 @@ class IlluminationMpc(LeafSystem):
         self._state_in = self.DeclareVectorInputPort("state", 12)
         self._pose_in = self.DeclareVectorInputPort("vehicle_pose", 4)
         self._vel_in = self.DeclareVectorInputPort("vehicle_velocity", 4)
-        u_index = self.DeclareDiscreteState(self._u_hover)
+        self._u_index = u_index = self.DeclareDiscreteState(self._u_hover)
         self._plan_index = self.DeclareDiscreteState(4 * M)
-        stats_index = self.DeclareDiscreteState(len(STATS_FIELDS))
-        timing_index = self.DeclareDiscreteState(len(TIMING_FIELDS))
+        self._stats_index = stats_index = self.DeclareDiscreteState(len(STATS_FIELDS))
+        self._timing_index = timing_index = self.DeclareDiscreteState(len(TIMING_FIELDS))
         self.DeclarePeriodicDiscreteUpdateEvent(mpc.period_s, 0.0, self._update)
         self.DeclareForcedDiscreteUpdateEvent(self._update)  # one step on demand (tests, bench)
         self.DeclareStateOutputPort("u", u_index)
@@ -152,14 +153,16 @@ class IlluminationMpc(LeafSystem):
 
     def _update(self, context: Context, discrete: DiscreteValues) -> EventStatus:
         start = time.perf_counter()
-        x = check_input_vector("IlluminationMpc", "state", self._state_in.Eval(context), 12)
-        pose = check_input_vector("IlluminationMpc", "vehicle_pose", self._pose_in.Eval(context), 4)
-        vel = check_input_vector(
-            "IlluminationMpc", "vehicle_velocity", self._vel_in.Eval(context), 4
-        )
-        u_prev = context.get_discrete_state(0).CopyToVector()
+        x = np.asarray(self._state_in.Eval(context), dtype=float)
+        pose = np.asarray(self._pose_in.Eval(context), dtype=float)
+        vel = np.asarray(self._vel_in.Eval(context), dtype=float)
+        u_prev = context.get_discrete_state(self._u_index).CopyToVector()
         plan = context.get_discrete_state(self._plan_index).CopyToVector()
-        failures = context.get_discrete_state(2).GetAtIndex(STATS_FIELDS.index("failures"))
+        stats = context.get_discrete_state(self._stats_index)
+        failures = stats.GetAtIndex(STATS_FIELDS.index("failures"))
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(pose)) and np.all(np.isfinite(vel))):
+            # A bad measurement must not crash the flight: hold the input, count it.
+            return self._record_fallback(discrete, stats, failures + 1.0, start)
         key = self._models.key(x[10])
         model = self._models.get(x[10])
         ref, vehicle_pos, headings = follow_reference(
@@ -200,10 +203,10 @@ class IlluminationMpc(LeafSystem):
             du, fallback = guess, 1.0
             failures += 1.0
         u = np.clip(u_prev + du[:4], self._u_lo, self._u_hi)
-        discrete.get_mutable_vector(0).SetFromVector(u)
+        discrete.get_mutable_vector(self._u_index).SetFromVector(u)
         discrete.get_mutable_vector(self._plan_index).SetFromVector(du)
         slack = float(np.max(sol.slack)) if sol.success and sol.slack.size else 0.0
-        discrete.get_mutable_vector(2).SetFromVector(
+        discrete.get_mutable_vector(self._stats_index).SetFromVector(
             [
                 sol.status,
                 sol.iterations,
@@ -215,8 +218,21 @@ class IlluminationMpc(LeafSystem):
                 model.yaw_rad,
             ]
         )
-        discrete.get_mutable_vector(3).SetFromVector(
+        discrete.get_mutable_vector(self._timing_index).SetFromVector(
             [sol.wall_time_s, sol.osqp_run_time_s, time.perf_counter() - start]
+        )
+        return EventStatus.Succeeded()
+
+    def _record_fallback(
+        self, discrete: DiscreteValues, stats: object, failures: float, start: float
+    ) -> EventStatus:
+        """Keep the applied input and plan; mark the step as a counted fallback."""
+        values = stats.CopyToVector()
+        values[STATS_FIELDS.index("failures")] = failures
+        values[STATS_FIELDS.index("fallback")] = 1.0
+        discrete.get_mutable_vector(self._stats_index).SetFromVector(values)
+        discrete.get_mutable_vector(self._timing_index).SetFromVector(
+            [0.0, 0.0, time.perf_counter() - start]
         )
         return EventStatus.Succeeded()
 
