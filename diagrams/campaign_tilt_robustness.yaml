@@ -1,4 +1,4 @@
-# Default robustness campaign of the tilting quadrotor (131 runs of the nominal 25 s flight).
+# Default robustness campaign of the tilting quadrotor (143 runs of the nominal 25 s flight).
 # Not a scenario file: run it with  python scripts/campaign.py diagrams/campaign_tilt_robustness.yaml
 # Schema: tiltquad_drake/campaign/spec.py (file) and variations.py (axes); a group's axes are
 # crossed, the groups add up. Mismatch changes the simulated plant only, the NMPC keeps the
@@ -7,7 +7,8 @@ campaign: tilt_robustness
 description: >-
   Nominal 25 s flight of the tilting quadrotor (diagrams/tilt_nominal.yaml) with the RTI NMPC:
   50 Gaussian-wind seeds, a model-mismatch grid and random draws (mass ±20 %, inertia ±20 %,
-  c_f ±10 %), a constant-wind sweep over magnitude and direction, initial-position offsets
+  c_f ±10 %; the grid also with the disturbance observer on), a constant-wind sweep over
+  magnitude and direction, initial-position offsets
   and sensor-noise levels.
 scenario: tilt_nominal.yaml
 set:
@@ -17,6 +18,12 @@ groups:
     set: {tilt.wind.mode: gaussian, tilt.wind.sigma_n: 0.2}
     seeds: {first: 0, count: 50}
   - name: mismatch_grid                   # 12: mass at 3 levels x inertia, c_f at both ends
+    mismatch:
+      mass_scale: [0.8, 1.0, 1.2]
+      inertia_scale: [0.8, 1.2]
+      thrust_coefficient_scale: [0.9, 1.1]
+  - name: mismatch_grid_observer          # 12: the same grid, ForceDisturbanceObserver on
+    set: {tilt.disturbance_observer.enabled: true}
     mismatch:
       mass_scale: [0.8, 1.0, 1.2]
       inertia_scale: [0.8, 1.2]

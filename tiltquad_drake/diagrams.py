@@ -1,7 +1,8 @@
 """Builders: scenario → Diagram, with a logger on every signal the figures and metrics need.
 
-The tilting-quadrotor diagram is the report's Figure 5 (an optional StateNoise block sits
-between the plant's state and the NMPC when sensor noise is configured)::
+The tilting-quadrotor diagram is the report's Figure 5. Optional blocks: StateNoise between
+the plant's state and the NMPC (sensor noise), and ForceDisturbanceObserver between the NMPC
+and the allocator (offset-free cancellation of an estimated force)::
 
     WaypointPlanner ─reference_horizon─> TiltQuadNmpc ─wrench─> VoliroAllocator
         ─rotor_speed_squared, tilt_angles─> RotorWrench ─wrench─> AerodynamicEffects
@@ -24,6 +25,7 @@ from tiltquad_drake.control.solvers import OcpSolver
 from tiltquad_drake.room import DEFAULT_ROOM, Room
 from tiltquad_drake.scenario import TiltScenario
 from tiltquad_drake.systems.aero_effects import AerodynamicEffects
+from tiltquad_drake.systems.disturbance_observer import ForceDisturbanceObserver
 from tiltquad_drake.systems.planner import WaypointPlanner
 from tiltquad_drake.systems.rotor_wrench import RotorWrench
 from tiltquad_drake.systems.safety import SafetyMonitor
@@ -116,7 +118,17 @@ def build_tilt_diagram(
             controller.GetInputPort("reference_horizon"),
         )
     command = controller.get_output_port(0) if open_loop else controller.GetOutputPort("wrench")
-    connect(command, allocator.GetInputPort("wrench"))
+    to_allocator = command
+    observer = None
+    if config.disturbance_observer.enabled:
+        observer = add(
+            "disturbance_observer",
+            ForceDisturbanceObserver(config.disturbance_observer, vehicle, ts),
+        )
+        connect(measured, observer.GetInputPort("state"))
+        connect(command, observer.GetInputPort("wrench"))
+        to_allocator = observer.GetOutputPort("wrench")
+    connect(to_allocator, allocator.GetInputPort("wrench"))
     for name in ("rotor_speed_squared", "tilt_angles"):
         connect(allocator.GetOutputPort(name), rotors.GetInputPort(name))
     connect(rotors.GetOutputPort("wrench"), aero.GetInputPort("wrench"))
@@ -158,6 +170,8 @@ def build_tilt_diagram(
     }
     if measured is not state:
         signals["measured_state"] = measured
+    if observer is not None:
+        signals["disturbance_estimate"] = observer.GetOutputPort("estimate")
     if not open_loop:
         signals["solver_stats"] = controller.GetOutputPort("solver_stats")
     loggers = {}

@@ -27,6 +27,7 @@ from tiltquad_drake.errors import ConfigError
 from tiltquad_drake.illumination.config import IlluminationScenario
 from tiltquad_drake.params import TiltQuadParams
 from tiltquad_drake.safety_config import SafetyConfig
+from tiltquad_drake.systems.disturbance_observer import ObserverConfig
 from tiltquad_drake.systems.planner import PlannerParams
 from tiltquad_drake.systems.sensor_noise import SensorNoiseConfig
 from tiltquad_drake.systems.wind import WindParams
@@ -119,6 +120,7 @@ class TiltScenario:
     safety: SafetyConfig = dataclasses.field(default_factory=SafetyConfig)
     mismatch: MismatchConfig = dataclasses.field(default_factory=MismatchConfig)
     sensor_noise: SensorNoiseConfig = dataclasses.field(default_factory=SensorNoiseConfig)
+    disturbance_observer: ObserverConfig = dataclasses.field(default_factory=ObserverConfig)
     # Initial position (m); None = the first waypoint. Initial attitude is identity, rest zero.
     initial_position_m: list[float] | None = None
     # True: a constant hover wrench instead of the NMPC (the open-loop demo).
