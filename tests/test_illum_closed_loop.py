@@ -114,3 +114,11 @@ def test_ground_contact_stops_the_run(tmp_path):
                                quiet=True, figures=False)  # fmt: skip
     assert not metrics["completed"] and "ground" in metrics["failure"]
     assert metrics["simulated_time_s"] < 0.2
+
+
+@pytest.mark.parametrize("mode", list(FILES))
+def test_height_margin_agrees_with_the_illuminance(runs, mode):
+    # E ≥ E0 at the spot ⟺ z ≤ √(I0/E0) cos^{3/2}γ: the margin and the illuminance must agree.
+    metrics, _, config = runs[mode]
+    lit = metrics["illuminance_min"] >= config.task.min_illuminance_lx
+    assert (metrics["height_margin_min"] >= 0.0) == lit

@@ -80,7 +80,8 @@ class NmpcConfig:
         require_choice("solver", self.solver, SOLVERS)
         require_choice("rti_qp_solver", self.rti_qp_solver, RTI_QP_SOLVERS)
         require_choice("input_target", self.input_target, INPUT_TARGETS)
-        if not isinstance(self.max_iterations, int) or self.max_iterations < 0:
+        bad_int = isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int)
+        if bad_int or self.max_iterations < 0:
             raise ConfigError(f"max_iterations must be an integer >= 0, got {self.max_iterations}")
         require_nonnegative("time_limit_s", self.time_limit_s)
         require_nonnegative("quaternion_stabilization", self.quaternion_stabilization)

@@ -33,6 +33,7 @@ UNITS = {
     "control_effort": "N^2 s (torques N m)",
     "max_height": "m",
     "height_bound": "m",
+    "height_margin_min": "m",
     "max_pitch": "rad",
     "pitch_bound": "rad",
     "max_roll": "rad",
@@ -129,6 +130,16 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
         "min_height": float(x[:, 4].min()),
         "height_bound": height_bound,
         "height_bound_illuminance": math.sqrt(lamp.intensity_cd / E0),
+        # Distance below the height at which the spot would get exactly E0, given the beam's
+        # off-nadir angle γ at that sample: √(I0/E0)·cos^{3/2}γ − z (negative: E < E0). In mode
+        # exact, ``height_bound`` is only the γ = 0 cap; this is the bound that binds.
+        "height_margin_min": float(
+            np.min(
+                math.sqrt(lamp.intensity_cd / E0)
+                * np.cos(np.minimum(log["off_nadir_angle"], math.pi / 2)) ** 1.5
+                - x[:, 4]
+            )
+        ),
         "max_pitch": float(np.abs(x[:, 8]).max()),
         "pitch_bound": pitch_bound,
         "max_roll": float(np.abs(x[:, 6]).max()),
