@@ -238,13 +238,17 @@ class Room:
         """Signed clearance of a vertical cylinder (r, h) centred at each point to every obstacle.
 
         Shape (..., M), columns in :attr:`obstacle_names` order. r = h = 0 gives the point's
-        signed distance. Boundary columns are the inward plane distances (negative outside the
-        room); wall columns the exact cylinder–box distance (negative inside a thick box).
+        signed distance. ``radius_m`` and ``half_height_m`` may also be arrays, one value per
+        point, so several shapes are evaluated in one call. Boundary columns are the inward plane
+        distances (negative outside the room); wall columns the exact cylinder–box distance
+        (negative inside a thick box).
         """
         p = np.asarray(points, dtype=float)
         if p.shape[-1:] != (3,):
             raise ConfigError(f"points must have shape (..., 3), got {p.shape}")
-        r, h = float(radius_m), float(half_height_m)
+        # Scalars, or one radius / half-height per point (broadcast against points[..., 0]).
+        r = np.asarray(radius_m, dtype=float)
+        h = np.asarray(half_height_m, dtype=float)
         x, y, z = p[..., 0], p[..., 1], p[..., 2]
         X, Y, Z = self.size_m
         bound = np.stack([z - h, Z - z - h, x - r, X - x - r, y - r, Y - y - r], axis=-1)
@@ -253,9 +257,9 @@ class Room:
         horiz = (
             np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
             + np.minimum(np.maximum(qx, qy), 0.0)
-            - r
+            - r[..., None]
         )
-        vert = qz - h
+        vert = qz - h[..., None]
         walls = np.hypot(np.maximum(horiz, 0.0), np.maximum(vert, 0.0)) + np.minimum(
             np.maximum(horiz, vert), 0.0
         )
@@ -328,9 +332,8 @@ class Room:
         box instead (and forgets the margin below the lintel); the difference is confined to
         wall ends and edges.
         """
-        d = self.distances(points)
-        near = np.any(d[..., :2] < vertical_margin_m, axis=-1) | np.any(
-            d[..., 2:] < lateral_margin_m, axis=-1
+        near = near_surface_from_distances(
+            self.distances(points), lateral_margin_m, vertical_margin_m
         )
         return bool(near) if near.ndim == 0 else near
 
@@ -355,6 +358,20 @@ class Room:
                 raise ConfigError(f"times_s must have shape ({p.shape[0]},), got {times.shape}")
             t = float(times[k])
         return PathClearance(float(dist[k]), k, t, self._names[int(idx[k])], dist, idx)
+
+
+def near_surface_from_distances(
+    point_distances: np.ndarray,
+    lateral_margin_m: float = NEAR_LATERAL_M,
+    vertical_margin_m: float = NEAR_VERTICAL_M,
+) -> np.ndarray:
+    """The near-surface flag from a point's :meth:`Room.distances` row(s), shape (..., M):
+    floor/ceiling (the first two columns) within the vertical margin, any wall within the
+    lateral one."""
+    d = np.asarray(point_distances)
+    return np.any(d[..., :2] < vertical_margin_m, axis=-1) | np.any(
+        d[..., 2:] < lateral_margin_m, axis=-1
+    )
 
 
 DEFAULT_ROOM = Room.default()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from tiltquad_drake.room import DEFAULT_ROOM, Room
+from tiltquad_drake.room import DEFAULT_ROOM, Room, near_surface_from_distances
 from tiltquad_drake.safety_config import SafetyConfig
 
 CLEARANCE = 0
@@ -38,15 +38,18 @@ class SafetyMonitor(LeafSystem):
         self._config = config.validate()
         self._room = room
         self._tip_radius = tip_radius_m
+        self._radii = np.array([config.collision_radius_m, tip_radius_m, 0.0])
+        self._half_heights = np.array([config.collision_half_height_m] * 2 + [0.0])
         self._state = self.DeclareVectorInputPort("state", 13)
         self.DeclareVectorOutputPort("safety", 3, self._calc_safety)
 
     def _clearances(self, p: np.ndarray) -> tuple[float, bool, float]:
+        # One vectorised call for the three shapes (collision cylinder, tip cylinder, point):
+        # this runs at every integrator step, and each call has a fixed NumPy overhead.
         c = self._config
-        d = self._room.distances(p, c.collision_radius_m, c.collision_half_height_m)
-        tip = self._room.distances(p, self._tip_radius, c.collision_half_height_m)
-        near = self._room.near_surface(p, c.near_lateral_m, c.near_vertical_m)
-        return float(d.min()), bool(near), float(tip.min())
+        d = self._room.distances(np.tile(p, (3, 1)), self._radii, self._half_heights)
+        near = near_surface_from_distances(d[2], c.near_lateral_m, c.near_vertical_m)
+        return float(d[0].min()), bool(near), float(d[1].min())
 
     def _calc_safety(self, context: Context, output: BasicVector) -> None:
         p = self._state.Eval(context)[0:3]
