@@ -228,3 +228,12 @@ def test_empty_room_has_only_boundaries() -> None:
     room = Room(walls=(), window=None)
     assert room.obstacle_names == BOUNDARY_NAMES
     assert room.cylinder_clearance([5.0, 5.0, 2.0], 0.0, 0.0) == (2.0, "floor")
+
+
+def test_per_point_radii_match_separate_calls():
+    room = Room.default()
+    p = np.array([4.77, 4.81, 1.96])
+    radii, heights = np.array([0.28, 0.59, 0.0]), np.array([0.05, 0.05, 0.0])
+    together = room.distances(np.tile(p, (3, 1)), radii, heights)
+    for k in range(3):
+        np.testing.assert_array_equal(together[k], room.distances(p, radii[k], heights[k]))
