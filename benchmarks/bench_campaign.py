@@ -66,9 +66,9 @@ class _CpuSampler(threading.Thread):
 
 def _warm_up() -> None:
     """Import the simulation modules (pydrake, numba caches): paid once per worker."""
-    import tiltquad_drake.control.nmpc  # noqa: F401
     import tiltquad_drake.illumination.run  # noqa: F401
-    import tiltquad_drake.run  # noqa: F401
+    import tiltquad_drake.tilt.control.nmpc  # noqa: F401
+    import tiltquad_drake.tilt.run  # noqa: F401
 
 
 def measure(campaign: Any, workers: int) -> dict[str, Any]:

@@ -29,9 +29,9 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from tiltquad_drake.illumination.control.linear_model import ModelCache  # noqa: E402
+from tiltquad_drake.illumination.control.mpc import TIMING_FIELDS, make_qp  # noqa: E402
 from tiltquad_drake.illumination.diagram import build_illumination_diagram  # noqa: E402
-from tiltquad_drake.illumination.illumination_mpc import TIMING_FIELDS, make_qp  # noqa: E402
-from tiltquad_drake.illumination.linear_model import ModelCache  # noqa: E402
 from tiltquad_drake.illumination.run import collect_log, make_simulator  # noqa: E402
 from tiltquad_drake.illumination.scenario_file import load_illumination_file  # noqa: E402
 

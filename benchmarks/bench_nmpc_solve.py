@@ -26,12 +26,12 @@ import tracemalloc  # noqa: E402
 import numpy as np  # noqa: E402
 from pydrake.systems.analysis import Simulator  # noqa: E402
 
-from tiltquad_drake.control import nlp_solver  # noqa: E402
-from tiltquad_drake.control.config import NmpcConfig  # noqa: E402
-from tiltquad_drake.control.nmpc import TiltQuadNmpc  # noqa: E402
-from tiltquad_drake.control.ocp import OcpData, initial_plan, shift_plan  # noqa: E402
-from tiltquad_drake.dynamics import hover_state  # noqa: E402
-from tiltquad_drake.params import TiltQuadParams  # noqa: E402
+from tiltquad_drake.tilt.control import nlp_solver  # noqa: E402
+from tiltquad_drake.tilt.control.config import NmpcConfig  # noqa: E402
+from tiltquad_drake.tilt.control.nmpc import TiltQuadNmpc  # noqa: E402
+from tiltquad_drake.tilt.control.ocp import OcpData, initial_plan, shift_plan  # noqa: E402
+from tiltquad_drake.tilt.dynamics import hover_state  # noqa: E402
+from tiltquad_drake.tilt.params import TiltQuadParams  # noqa: E402
 
 PARAMS = TiltQuadParams()
 TS = 0.025

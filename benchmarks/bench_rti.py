@@ -43,19 +43,19 @@ from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from tiltquad_drake.control.config import RTI_QP_SOLVERS, NmpcConfig  # noqa: E402
-from tiltquad_drake.control.model import rk4_step  # noqa: E402
-from tiltquad_drake.control.ocp import initial_plan, shift_plan  # noqa: E402
-from tiltquad_drake.control.rti_solver import RtiSolver  # noqa: E402
-from tiltquad_drake.params import TiltQuadParams  # noqa: E402
-from tiltquad_drake.quaternion import rotation_matrix  # noqa: E402
+from tiltquad_drake.core.quaternion import rotation_matrix  # noqa: E402
+from tiltquad_drake.tilt.control.config import RTI_QP_SOLVERS, NmpcConfig  # noqa: E402
+from tiltquad_drake.tilt.control.model import rk4_step  # noqa: E402
+from tiltquad_drake.tilt.control.ocp import initial_plan, shift_plan  # noqa: E402
+from tiltquad_drake.tilt.control.rti_solver import RtiSolver  # noqa: E402
+from tiltquad_drake.tilt.params import TiltQuadParams  # noqa: E402
 
 NOISE_SIGMA_N = 0.2
 Reference = Callable[[np.ndarray], np.ndarray]  # times (n,) -> states (n, 13)
 
 
 def report_path() -> tuple[Reference, np.ndarray]:
-    from tiltquad_drake.systems.planner import WaypointPlanner
+    from tiltquad_drake.tilt.systems.planner import WaypointPlanner
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the report path's clearance warning

@@ -12,9 +12,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from tiltquad_drake.cli import REPO, OneLineParser, positive_float  # noqa: E402
-from tiltquad_drake.compare import compare_tilt  # noqa: E402
-from tiltquad_drake.control.config import SOLVERS  # noqa: E402
+from tiltquad_drake.core.cli import REPO, OneLineParser, positive_float  # noqa: E402
+from tiltquad_drake.tilt.compare import compare_tilt  # noqa: E402
+from tiltquad_drake.tilt.control.config import SOLVERS  # noqa: E402
 
 
 def main() -> int:

@@ -12,8 +12,8 @@ import warnings
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
 
-from tiltquad_drake.cli import REPO, OneLineParser, positive_float  # noqa: E402
-from tiltquad_drake.errors import ConfigError  # noqa: E402
+from tiltquad_drake.core.cli import REPO, OneLineParser, positive_float  # noqa: E402
+from tiltquad_drake.core.errors import ConfigError  # noqa: E402
 from tiltquad_drake.illumination.compare import compare_illumination  # noqa: E402
 
 DEFAULT_FILES = [

@@ -6,8 +6,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from tiltquad_drake.graphviz import DIAGRAM_DIR, DIAGRAMS, render  # noqa: E402
-from tiltquad_drake.io import write_text_atomic  # noqa: E402
+from tiltquad_drake.core.graphviz import DIAGRAM_DIR, DIAGRAMS, render  # noqa: E402
+from tiltquad_drake.core.io import write_text_atomic  # noqa: E402
 
 if __name__ == "__main__":
     for name in sys.argv[1:] or sorted(DIAGRAMS):

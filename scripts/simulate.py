@@ -12,7 +12,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from tiltquad_drake.cli import simulate_main  # noqa: E402
+from tiltquad_drake.core.cli import simulate_main  # noqa: E402
 
 if __name__ == "__main__":
     sys.exit(simulate_main())

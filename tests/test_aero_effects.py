@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tiltquad_drake.dynamics import hover_state
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.params import TiltQuadParams
-from tiltquad_drake.systems.aero_effects import (
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.tilt.dynamics import hover_state
+from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.systems.aero_effects import (
     AerodynamicEffects,
     ceiling_effect_factor,
     ground_effect_factor,

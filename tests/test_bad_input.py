@@ -21,13 +21,13 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from tiltquad_drake.control.solvers import STATUS_FAILED, STATUS_FALLBACK
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.io import write_npz_atomic
-from tiltquad_drake.log_format import TILT_SIGNALS, load_log, pack_meta
-from tiltquad_drake.run import initial_state, run_tilt
-from tiltquad_drake.scenario import parse_scenario
-from tiltquad_drake.systems.tiltquad_plant import TiltQuadrotorPlant
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.io import write_npz_atomic
+from tiltquad_drake.core.log_format import TILT_SIGNALS, load_log, pack_meta
+from tiltquad_drake.core.scenario import parse_scenario
+from tiltquad_drake.tilt.control.solvers import STATUS_FAILED, STATUS_FALLBACK
+from tiltquad_drake.tilt.run import initial_state, run_tilt
+from tiltquad_drake.tilt.systems.plant import TiltQuadrotorPlant
 
 REPO = Path(__file__).resolve().parent.parent
 HELPERS = Path(__file__).resolve().parent / "helpers"
@@ -382,7 +382,7 @@ class NanGlitch(LeafSystem):
 def test_nan_measurement_for_one_step_is_counted_and_survived(tmp_path, monkeypatch):
     # The sensor-noise slot is the documented block between the plant and the NMPC; the
     # glitch takes its place (a tiny sigma enables the slot).
-    monkeypatch.setattr("tiltquad_drake.diagrams.StateNoise", NanGlitch)
+    monkeypatch.setattr("tiltquad_drake.tilt.diagram.StateNoise", NanGlitch)
     text = RTI + "  sensor_noise: {position_sigma_m: 1.0e-12}\n"
     result, log = _run(tmp_path, text, 1.0)
     assert result.metrics["solver_failures"] == 1 and result.metrics["completed"]

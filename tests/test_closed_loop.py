@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tiltquad_drake import metrics
-from tiltquad_drake.log_format import load_log
-from tiltquad_drake.run import run_tilt, simulate_tilt
-from tiltquad_drake.scenario import Scenario, load_scenario
+from tiltquad_drake.core.log_format import load_log
+from tiltquad_drake.core.scenario import Scenario, load_scenario
+from tiltquad_drake.tilt import metrics
+from tiltquad_drake.tilt.run import run_tilt, simulate_tilt
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 

@@ -10,14 +10,17 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from tiltquad_drake import metrics
-from tiltquad_drake.dynamics import hover_state
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.params import TiltQuadParams
-from tiltquad_drake.run import simulate_tilt
-from tiltquad_drake.scenario import load_scenario
-from tiltquad_drake.systems.disturbance_observer import ForceDisturbanceObserver, ObserverConfig
-from tiltquad_drake.systems.tiltquad_plant import TiltQuadrotorPlant
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.scenario import load_scenario
+from tiltquad_drake.tilt import metrics
+from tiltquad_drake.tilt.dynamics import hover_state
+from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.run import simulate_tilt
+from tiltquad_drake.tilt.systems.disturbance_observer import (
+    ForceDisturbanceObserver,
+    ObserverConfig,
+)
+from tiltquad_drake.tilt.systems.plant import TiltQuadrotorPlant
 
 TS = 0.025
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"

@@ -2,7 +2,7 @@
 
 import pytest
 
-from tiltquad_drake.graphviz import DIAGRAM_DIR, DIAGRAMS, render
+from tiltquad_drake.core.graphviz import DIAGRAM_DIR, DIAGRAMS, render
 
 
 @pytest.mark.parametrize("name", sorted(DIAGRAMS))

@@ -12,9 +12,9 @@ from contextlib import nullcontext
 import numpy as np
 import pytest
 
-from tiltquad_drake.illumination.config import IlluminationScenario
-from tiltquad_drake.illumination.constraints import IlluminationBoundWarning
+from tiltquad_drake.illumination.control.constraints import IlluminationBoundWarning
 from tiltquad_drake.illumination.run import run_illumination
+from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.scenario_file import load_illumination_file
 
 DIAGRAMS = pathlib.Path(__file__).resolve().parents[1] / "diagrams"

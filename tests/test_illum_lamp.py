@@ -5,16 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from tiltquad_drake.errors import ConfigError
+from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.illumination.beam import (
     beam_axis_world,
     height_margin_and_gradient,
     lit_ellipse,
     spot_and_jacobian,
 )
-from tiltquad_drake.illumination.euler_quad_plant import hover_state
-from tiltquad_drake.illumination.lamp import Lamp
 from tiltquad_drake.illumination.params import LampParams
+from tiltquad_drake.illumination.systems.lamp import Lamp
+from tiltquad_drake.illumination.systems.plant import hover_state
 
 I0 = 10000.0
 

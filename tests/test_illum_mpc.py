@@ -11,21 +11,21 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, LogVectorOutput
 
 from tiltquad_drake.illumination.beam import cos_off_nadir, illuminance_lx
-from tiltquad_drake.illumination.config import IlluminationScenario
-from tiltquad_drake.illumination.constraints import (
+from tiltquad_drake.illumination.control.constraints import (
     IlluminationBoundWarning,
     exact_rows,
     paper_bounds,
 )
-from tiltquad_drake.illumination.illumination_mpc import STATS_FIELDS, IlluminationMpc
-from tiltquad_drake.illumination.linear_model import (
+from tiltquad_drake.illumination.control.linear_model import (
     ModelCache,
     condense,
     discretize_zoh,
     linearize_at_hover,
 )
-from tiltquad_drake.illumination.qp import CondensedQp
-from tiltquad_drake.illumination.reference import follow_reference
+from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, IlluminationMpc
+from tiltquad_drake.illumination.control.qp import CondensedQp
+from tiltquad_drake.illumination.control.reference import follow_reference
+from tiltquad_drake.illumination.scenario import IlluminationScenario
 
 YAW = math.pi / 2  # on the 5° grid, so the MPC's model is exactly the linear plant below
 

@@ -7,14 +7,14 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.primitives import Linearize
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.illumination.euler_quad_plant import (
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.illumination.params import QuadrotorParams
+from tiltquad_drake.illumination.systems.plant import (
     EulerQuadrotorPlant,
     euler_quad_derivatives,
     hover_state,
 )
-from tiltquad_drake.illumination.params import QuadrotorParams
-from tiltquad_drake.illumination.rotor_mix import (
+from tiltquad_drake.illumination.systems.rotor_mix import (
     SPIN_DIRECTIONS,
     RotorMixer,
     mixing_matrix,

@@ -7,16 +7,16 @@ import textwrap
 import numpy as np
 import pytest
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.illumination.config import IlluminationScenario
-from tiltquad_drake.illumination.ground_vehicle import GroundVehicle
+from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.illumination.road import (
     Road,
     RoadParams,
     RoadSegment,
     extrapolate_constant_turn,
 )
+from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.scenario_file import load_illumination_file
+from tiltquad_drake.illumination.systems.vehicle import GroundVehicle
 
 DIAGRAMS = pathlib.Path(__file__).resolve().parents[1] / "diagrams"
 

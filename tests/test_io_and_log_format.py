@@ -8,9 +8,9 @@ import zipfile
 import numpy as np
 import pytest
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.io import atomic_open, write_json_atomic, write_npz_atomic
-from tiltquad_drake.log_format import TILT_SIGNALS, load_log, pack_meta
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.io import atomic_open, write_json_atomic, write_npz_atomic
+from tiltquad_drake.core.log_format import TILT_SIGNALS, load_log, pack_meta
 
 
 def _tilt_log(n: int = 5) -> dict[str, np.ndarray]:

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from tiltquad_drake.control import solvers
-from tiltquad_drake.control.config import NmpcConfig
-from tiltquad_drake.control.nmpc import TiltQuadNmpc
-from tiltquad_drake.dynamics import hover_state
-from tiltquad_drake.params import TiltQuadParams
+from tiltquad_drake.tilt.control import solvers
+from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.control.nmpc import TiltQuadNmpc
+from tiltquad_drake.tilt.dynamics import hover_state
+from tiltquad_drake.tilt.params import TiltQuadParams
 
 PARAMS = TiltQuadParams()
 HOVER = PARAMS.hover_wrench()

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.room import ClearanceWarning
-from tiltquad_drake.systems.planner import PlannerParams, WaypointPlanner, smooth_stop
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.tilt.room import ClearanceWarning
+from tiltquad_drake.tilt.systems.planner import PlannerParams, WaypointPlanner, smooth_stop
 
 TS = 0.025
 WAYPOINTS = np.array(

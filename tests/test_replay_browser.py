@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tiltquad_drake.room import DEFAULT_ROOM
+from tiltquad_drake.tilt.room import DEFAULT_ROOM
+from tiltquad_drake.tilt.scene.animation import publish_run
+from tiltquad_drake.tilt.scene.synthetic_log import synthetic_tilt_log
 from tiltquad_drake.viz.recording import make_meshcat
-from tiltquad_drake.viz.synthetic_log import synthetic_tilt_log
-from tiltquad_drake.viz.tilt_animation import publish_run
 
 CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.room import (
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.tilt.room import (
     BOUNDARY_NAMES,
     DEFAULT_ROOM,
     DRONE_HALF_HEIGHT_M,

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.params import TiltQuadParams
-from tiltquad_drake.quaternion import skew
-from tiltquad_drake.systems.rotor_wrench import RotorWrench, allocation_matrix
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.quaternion import skew
+from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.systems.rotor_wrench import RotorWrench, allocation_matrix
 
 P = TiltQuadParams()
 CF, CM, L = P.thrust_coefficient, P.drag_coefficient, P.arm_length_m

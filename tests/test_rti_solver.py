@@ -6,18 +6,18 @@ import numpy as np
 import pytest
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
-from tiltquad_drake.control import condensed_qp as cq
-from tiltquad_drake.control.config import NmpcConfig
-from tiltquad_drake.control.model import NU, NX, rk4_step, rk4_step_jacobians
-from tiltquad_drake.control.ocp import OcpData, evaluate_cost, initial_plan
-from tiltquad_drake.control.rti_solver import RtiSolver
-from tiltquad_drake.control.solvers import (
+from tiltquad_drake.tilt.control import condensed_qp as cq
+from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.control.model import NU, NX, rk4_step, rk4_step_jacobians
+from tiltquad_drake.tilt.control.ocp import OcpData, evaluate_cost, initial_plan
+from tiltquad_drake.tilt.control.rti_solver import RtiSolver
+from tiltquad_drake.tilt.control.solvers import (
     STATUS_EXCEPTION,
     STATUS_FAILED,
     STATUS_SUCCESS,
     STATUS_TIME_LIMIT,
 )
-from tiltquad_drake.params import TiltQuadParams
+from tiltquad_drake.tilt.params import TiltQuadParams
 
 N = 5
 TS = 0.025

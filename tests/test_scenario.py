@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.scenario import load_scenario, parse_scenario
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.scenario import load_scenario, parse_scenario
 
 DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
 

@@ -11,10 +11,10 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 from scipy.integrate import solve_ivp
 
-from tiltquad_drake.dynamics import hover_state, state_derivative
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.params import TiltQuadParams
-from tiltquad_drake.systems.tiltquad_plant import TiltQuadrotorPlant
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.tilt.dynamics import hover_state, state_derivative
+from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.systems.plant import TiltQuadrotorPlant
 
 G = 9.81
 
@@ -45,7 +45,7 @@ def state_of(ctx) -> np.ndarray:
 
 
 def quat_to_rot(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of a unit quaternion via Drake (independent of tiltquad_drake.quaternion)."""
+    """Rotation matrix of a unit quaternion via Drake (independent of core.quaternion)."""
     return RotationMatrix(Quaternion(q / np.linalg.norm(q))).matrix()
 
 
@@ -191,7 +191,7 @@ def test_without_projection_rk3_drift_exceeds_the_bound() -> None:
 
 
 def independent_rhs(params: TiltQuadParams, wrench: np.ndarray, dist: np.ndarray):
-    """The same physics written out again, without tiltquad_drake.dynamics or .quaternion."""
+    """The same physics written out again, without tiltquad_drake.tilt.dynamics or .quaternion."""
     m, J = params.mass_kg, params.inertia
     f, tau = wrench[0:3], wrench[3:6]
 

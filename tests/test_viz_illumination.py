@@ -19,13 +19,16 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from tiltquad_drake.errors import ConfigError
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.log_format import load_log
 from tiltquad_drake.illumination.diagram import build_illumination_diagram
 from tiltquad_drake.illumination.run import make_simulator, run_illumination
 from tiltquad_drake.illumination.scenario_file import load_illumination_file
-from tiltquad_drake.log_format import load_log
-from tiltquad_drake.viz.illumination_parts import beam_length_m, spot_scale
-from tiltquad_drake.viz.illumination_scene import add_illumination_scene, publish_illumination_run
+from tiltquad_drake.illumination.scene.animation import (
+    add_illumination_scene,
+    publish_illumination_run,
+)
+from tiltquad_drake.illumination.scene.parts import beam_length_m, spot_scale
 from tiltquad_drake.viz.recording import make_meshcat
 from tiltquad_drake.viz.replay import main, play_illumination_live
 

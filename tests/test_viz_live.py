@@ -8,8 +8,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from tiltquad_drake.tilt.scene.live_view import DroneLiveView
 from tiltquad_drake.viz.drone_model import ROTOR_NAMES, rotor_transforms
-from tiltquad_drake.viz.live_view import DroneLiveView
 from tiltquad_drake.viz.recording import make_meshcat
 
 msgpack = pytest.importorskip("msgpack", reason="msgpack decodes Meshcat's messages")
@@ -66,8 +66,8 @@ def test_live_view_marks_a_collision() -> None:
 
 
 def test_recording_after_live_view_clears_the_live_trail(tmp_path) -> None:
-    from tiltquad_drake.viz.synthetic_log import synthetic_tilt_log
-    from tiltquad_drake.viz.tilt_animation import publish_run
+    from tiltquad_drake.tilt.scene.animation import publish_run
+    from tiltquad_drake.tilt.scene.synthetic_log import synthetic_tilt_log
 
     meshcat = make_meshcat()
     state = np.zeros(13)

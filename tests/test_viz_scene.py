@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.room import Box, Room
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.tilt.room import Box, Room
+from tiltquad_drake.tilt.scene.animation import publish_run
+from tiltquad_drake.tilt.scene.layout import TiltQuadScene
+from tiltquad_drake.tilt.scene.synthetic_log import synthetic_tilt_log
 from tiltquad_drake.viz.drone_model import ARM_NAMES, ROTOR_NAMES, body_pose, rotor_transforms
 from tiltquad_drake.viz.recording import frame_schedule, make_meshcat
-from tiltquad_drake.viz.synthetic_log import synthetic_tilt_log
-from tiltquad_drake.viz.tilt_animation import publish_run
-from tiltquad_drake.viz.tilt_scene import TiltQuadScene
 
 msgpack = pytest.importorskip("msgpack", reason="msgpack decodes Meshcat's messages")
 

@@ -10,10 +10,14 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from pydrake.systems.framework import DiagramBuilder
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.params import TiltQuadParams
-from tiltquad_drake.systems.rotor_wrench import RotorWrench, allocation_basis, allocation_matrix
-from tiltquad_drake.systems.voliro_allocator import (
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.systems.rotor_wrench import (
+    RotorWrench,
+    allocation_basis,
+    allocation_matrix,
+)
+from tiltquad_drake.tilt.systems.voliro_allocator import (
     VoliroAllocator,
     apply_limits,
     static_allocation_matrix,

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.systems.wind import WindDisturbance, WindParams
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.tilt.systems.wind import WindDisturbance, WindParams
 
 T = 0.025
 

@@ -14,20 +14,20 @@ __version__ = "0.1.0"
 
 # Public name -> module that defines it.
 _EXPORTS = {
-    "ConfigError": "tiltquad_drake.errors",
-    "TiltQuadParams": "tiltquad_drake.params",
-    "Room": "tiltquad_drake.room",
-    "TiltQuadrotorPlant": "tiltquad_drake.systems.tiltquad_plant",
-    "RotorWrench": "tiltquad_drake.systems.rotor_wrench",
-    "VoliroAllocator": "tiltquad_drake.systems.voliro_allocator",
-    "AerodynamicEffects": "tiltquad_drake.systems.aero_effects",
-    "WindDisturbance": "tiltquad_drake.systems.wind",
-    "WaypointPlanner": "tiltquad_drake.systems.planner",
-    "TiltQuadNmpc": "tiltquad_drake.control.nmpc",
-    "EulerQuadrotorPlant": "tiltquad_drake.illumination.euler_quad_plant",
-    "GroundVehicle": "tiltquad_drake.illumination.ground_vehicle",
-    "Lamp": "tiltquad_drake.illumination.lamp",
-    "IlluminationMpc": "tiltquad_drake.illumination.illumination_mpc",
+    "ConfigError": "tiltquad_drake.core.errors",
+    "TiltQuadParams": "tiltquad_drake.tilt.params",
+    "Room": "tiltquad_drake.tilt.room",
+    "TiltQuadrotorPlant": "tiltquad_drake.tilt.systems.plant",
+    "RotorWrench": "tiltquad_drake.tilt.systems.rotor_wrench",
+    "VoliroAllocator": "tiltquad_drake.tilt.systems.voliro_allocator",
+    "AerodynamicEffects": "tiltquad_drake.tilt.systems.aero_effects",
+    "WindDisturbance": "tiltquad_drake.tilt.systems.wind",
+    "WaypointPlanner": "tiltquad_drake.tilt.systems.planner",
+    "TiltQuadNmpc": "tiltquad_drake.tilt.control.nmpc",
+    "EulerQuadrotorPlant": "tiltquad_drake.illumination.systems.plant",
+    "GroundVehicle": "tiltquad_drake.illumination.systems.vehicle",
+    "Lamp": "tiltquad_drake.illumination.systems.lamp",
+    "IlluminationMpc": "tiltquad_drake.illumination.control.mpc",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -4,7 +4,7 @@ python write_loop.py OUT.npz SAMPLES atomic|plain
 
 Before each write it prints ``writing K`` and after it ``wrote K`` (flushed), so a test can
 send SIGKILL while a write is in progress. ``plain`` writes with ``np.savez`` straight to the
-path (the non-atomic control), ``atomic`` through :func:`tiltquad_drake.io.write_npz_atomic`.
+path (the non-atomic control), ``atomic`` through :func:`tiltquad_drake.core.io.write_npz_atomic`.
 Log K has every signal filled with K, so a reader can tell which complete write it sees.
 """
 
@@ -12,8 +12,8 @@ import sys
 
 import numpy as np
 
-from tiltquad_drake.io import write_npz_atomic
-from tiltquad_drake.log_format import TILT_SIGNALS, pack_meta
+from tiltquad_drake.core.io import write_npz_atomic
+from tiltquad_drake.core.log_format import TILT_SIGNALS, pack_meta
 
 
 def main() -> None:

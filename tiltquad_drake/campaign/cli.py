@@ -13,8 +13,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from tiltquad_drake.cli import REPO, OneLineParser
-from tiltquad_drake.errors import ConfigError
+from tiltquad_drake.core.cli import REPO, OneLineParser
+from tiltquad_drake.core.errors import ConfigError
 
 PROG = "campaign.py"
 

@@ -85,7 +85,7 @@ def run_campaign(
     ``retry_failed`` runs stored failures again; ``keep_logs`` stores each run's ``log.npz``.
     """
     if workers is not None and (not isinstance(workers, int) or workers < 0):
-        from tiltquad_drake.errors import ConfigError
+        from tiltquad_drake.core.errors import ConfigError
 
         raise ConfigError(f"workers must be an integer >= 0, got {workers!r}")
     store = RunStore(out_dir)

@@ -105,7 +105,7 @@ def _simulate(spec: RunSpec, out_dir: Path) -> dict[str, Any]:
             figures=False,
             replay=False,
         )
-    from tiltquad_drake.run import run_tilt
+    from tiltquad_drake.tilt.run import run_tilt
 
     result = run_tilt(scenario, out_dir, duration_s=spec.duration_s, figures=False, replay=False)
     return result.metrics

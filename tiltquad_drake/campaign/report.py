@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from tiltquad_drake.campaign.results import ERROR_COLUMNS, PARAMETERS  # noqa: E402
-from tiltquad_drake.io import save_figure_atomic, write_text_atomic  # noqa: E402
+from tiltquad_drake.core.io import save_figure_atomic, write_text_atomic  # noqa: E402
 
 MISMATCH = {"mass_scale": "mass scale", "inertia_scale": "inertia scale", "cf_scale": "c_f scale"}
 ERROR_COLUMNS_ALL = {k: v for cols in ERROR_COLUMNS.values() for k, v in cols.items()}

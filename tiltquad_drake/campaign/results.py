@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from tiltquad_drake.campaign.store import RunStore
-from tiltquad_drake.io import write_json_atomic, write_text_atomic
+from tiltquad_drake.core.io import write_json_atomic, write_text_atomic
 
 COMMON = ("key", "group", "index", "variation", "kind", "seed", "status", "success",
           "failure_cause", "error_type", "error")  # fmt: skip

@@ -15,9 +15,10 @@ A campaign file is YAML (see ``diagrams/campaign_*.yaml``)::
                                     #   :mod:`.variations`; a group's axes are crossed
 
 Every run's scenario is the base file with the overrides applied to its raw mapping and
-parsed again by :func:`tiltquad_drake.scenario.parse_scenario`, so a variation is checked by the
-same schema and ``validate()`` calls as a scenario file and an error names the group, the run
-and the field. (Re-parsing instead of mutating the dataclass keeps that one code path.) A run's
+parsed again by :func:`~tiltquad_drake.core.scenario.parse_scenario`, so a variation is
+checked by the same
+schema and ``validate()`` calls as a scenario file and an error names the group, the run and
+the field. (Re-parsing instead of mutating the dataclass keeps that one code path.) A run's
 scenario is named ``<base name>/<group>/<index>``; names are not part of the content key. The
 whole campaign is expanded when it is loaded: a bad value fails before anything runs.
 """
@@ -34,8 +35,8 @@ from typing import Any
 import yaml
 
 from tiltquad_drake.campaign.variations import AXES, Choice, build_axis, content_key
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.scenario import Scenario, parse_scenario, yaml_safe_load
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.scenario import Scenario, parse_scenario, yaml_safe_load
 
 TOP_KEYS = ("campaign", "description", "scenario", "duration_s", "set", "groups")
 GROUP_KEYS = ("name", "set", *AXES)

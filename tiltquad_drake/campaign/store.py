@@ -12,7 +12,7 @@ Layout (``DIR`` = ``--out``)::
                                  time, warnings, the log summary; written last, so its presence
                                  marks the run as stored
 
-Every file goes through :mod:`tiltquad_drake.io`'s atomic writers: a campaign killed at any
+Every file goes through :mod:`tiltquad_drake.core.io`'s atomic writers: a campaign killed at any
 moment leaves each run either complete or absent, and a re-run redoes only the absent ones.
 """
 
@@ -25,7 +25,7 @@ from typing import Any
 
 from tiltquad_drake.campaign.spec import Campaign
 from tiltquad_drake.campaign.variations import run_parameters
-from tiltquad_drake.io import atomic_open, write_json_atomic
+from tiltquad_drake.core.io import atomic_open, write_json_atomic
 
 _SUMMARY_FIELDS = (
     "key", "kind", "seed", "group", "index", "status", "error", "error_type", "traceback",
@@ -96,7 +96,7 @@ class RunStore:
         """``campaign.json`` as written by :meth:`write_manifest`."""
         manifest = self._read(self.root / "campaign.json")
         if manifest is None:
-            from tiltquad_drake.errors import ConfigError
+            from tiltquad_drake.core.errors import ConfigError
 
             raise ConfigError(f"{str(self.root)!r} holds no campaign (no readable campaign.json)")
         return manifest

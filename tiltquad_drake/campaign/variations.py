@@ -33,10 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from tiltquad_drake.control.config import SOLVERS
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.scenario import Scenario
-from tiltquad_drake.systems.sensor_noise import SensorNoiseConfig
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.scenario import Scenario
+from tiltquad_drake.tilt.control.config import SOLVERS
+from tiltquad_drake.tilt.systems.sensor_noise import SensorNoiseConfig
 
 AXES = (
     "seeds",

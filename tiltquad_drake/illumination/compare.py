@@ -9,11 +9,11 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.figure import Figure
 
-from tiltquad_drake.illumination.config import IlluminationScenario
-from tiltquad_drake.illumination.constraints import paper_bounds
+from tiltquad_drake.core.io import save_figure_atomic, write_json_atomic, write_text_atomic
+from tiltquad_drake.illumination.control.constraints import paper_bounds
 from tiltquad_drake.illumination.run import run_illumination
+from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.scenario_file import load_illumination_file
-from tiltquad_drake.io import save_figure_atomic, write_json_atomic, write_text_atomic
 
 #: (metric key, label, scale, format, what the paper reports for its constrained run)
 ROWS = (

@@ -10,11 +10,11 @@ from collections.abc import Callable
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput, VectorLogSink
 
-from tiltquad_drake.illumination.config import IlluminationScenario
-from tiltquad_drake.illumination.euler_quad_plant import EulerQuadrotorPlant
-from tiltquad_drake.illumination.ground_vehicle import GroundVehicle
-from tiltquad_drake.illumination.illumination_mpc import IlluminationMpc
-from tiltquad_drake.illumination.lamp import Lamp
+from tiltquad_drake.illumination.control.mpc import IlluminationMpc
+from tiltquad_drake.illumination.scenario import IlluminationScenario
+from tiltquad_drake.illumination.systems.lamp import Lamp
+from tiltquad_drake.illumination.systems.plant import EulerQuadrotorPlant
+from tiltquad_drake.illumination.systems.vehicle import GroundVehicle
 
 
 @dataclasses.dataclass

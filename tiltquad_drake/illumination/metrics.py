@@ -22,10 +22,10 @@ import math
 
 import numpy as np
 
-from tiltquad_drake.illumination.config import IlluminationScenario
-from tiltquad_drake.illumination.constraints import paper_bounds
-from tiltquad_drake.illumination.illumination_mpc import STATS_FIELDS, TIMING_FIELDS
-from tiltquad_drake.metrics import percentiles_ms
+from tiltquad_drake.illumination.control.constraints import paper_bounds
+from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, TIMING_FIELDS
+from tiltquad_drake.illumination.scenario import IlluminationScenario
+from tiltquad_drake.tilt.metrics import percentiles_ms
 
 UNITS = {
     "u1_settling_time": "s",

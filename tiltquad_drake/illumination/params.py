@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.validation import (
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.validation import (
     require_choice,
     require_in_range,
     require_length,
@@ -42,7 +42,7 @@ class QuadrotorParams:
     ``attitude_kinematics``: ``"paper"`` identifies the Euler-angle rates with the body rates
     (p, q, r) = (φ̇, θ̇, ψ̇), exactly the paper's model (valid at any attitude); ``"exact"`` maps them
     through the ZYX kinematic matrix (singular at |θ| = 90°). ``gyroscopic_sign``: see
-    :mod:`tiltquad_drake.illumination.euler_quad_plant`.
+    :mod:`tiltquad_drake.illumination.systems.plant`.
     """
 
     mass_kg: float = 1.4

@@ -12,10 +12,10 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
+from tiltquad_drake.core.io import save_figure_atomic
 from tiltquad_drake.illumination.beam import height_bound_m
-from tiltquad_drake.illumination.config import IlluminationScenario
-from tiltquad_drake.illumination.constraints import paper_bounds
-from tiltquad_drake.io import save_figure_atomic
+from tiltquad_drake.illumination.control.constraints import paper_bounds
+from tiltquad_drake.illumination.scenario import IlluminationScenario
 
 DPI = 110
 

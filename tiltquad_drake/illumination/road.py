@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.validation import require_finite, require_length, require_positive
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.validation import require_finite, require_length, require_positive
 
 
 @dataclasses.dataclass

@@ -25,22 +25,22 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
-from tiltquad_drake.illumination.config import IlluminationScenario
+from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
+from tiltquad_drake.core.validation import require_positive
+from tiltquad_drake.illumination.control.linear_model import grid_yaw
+from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, TIMING_FIELDS
+from tiltquad_drake.illumination.control.reference import follow_reference
 from tiltquad_drake.illumination.diagram import (
     Decorate,
     IlluminationSystems,
     build_illumination_diagram,
 )
-from tiltquad_drake.illumination.euler_quad_plant import STATE_NAMES
-from tiltquad_drake.illumination.illumination_mpc import STATS_FIELDS, TIMING_FIELDS
-from tiltquad_drake.illumination.linear_model import grid_yaw
 from tiltquad_drake.illumination.metrics import compute_metrics
-from tiltquad_drake.illumination.reference import follow_reference
-from tiltquad_drake.io import write_json_atomic, write_npz_atomic
-from tiltquad_drake.validation import require_positive
+from tiltquad_drake.illumination.scenario import IlluminationScenario
+from tiltquad_drake.illumination.systems.plant import STATE_NAMES
 
 #: Module and function a Meshcat scene must provide to be wired in by ``run_illumination``.
-MESHCAT_HOOK = ("tiltquad_drake.viz.illumination_scene", "add_illumination_scene")
+MESHCAT_HOOK = ("tiltquad_drake.illumination.scene.animation", "add_illumination_scene")
 
 
 def run_illumination(
@@ -128,7 +128,7 @@ def run_illumination(
 
         save_run_figures(log, config, out_dir, title=f"{name} (mode {config.mpc.mode})")
     if replay:
-        from tiltquad_drake.viz.illumination_scene import publish_illumination_run
+        from tiltquad_drake.illumination.scene.animation import publish_illumination_run
 
         publish_illumination_run(meshcat, log, meta, html_path=out_dir / "replay.html")
     return metrics

@@ -1,14 +1,14 @@
 """An illumination scenario file as the illumination tools want it: name, seed, duration and
 the :class:`IlluminationScenario`, read by the project's one loader
-(:func:`tiltquad_drake.scenario.load_scenario`), so a file means the same to every tool."""
+(:func:`tiltquad_drake.core.scenario.load_scenario`), so a file means the same to every tool."""
 
 from __future__ import annotations
 
 import dataclasses
 import pathlib
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.illumination.config import IlluminationScenario
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.illumination.scenario import IlluminationScenario
 
 
 @dataclasses.dataclass
@@ -26,7 +26,7 @@ def load_illumination_file(path: str | pathlib.Path) -> IlluminationRunSpec:
 
     Every problem is a :class:`ConfigError` naming the file and the field.
     """
-    from tiltquad_drake.scenario import load_scenario
+    from tiltquad_drake.core.scenario import load_scenario
 
     scenario = load_scenario(path)
     if scenario.illumination is None:

@@ -32,9 +32,9 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.geometry import Box, Cylinder, Meshcat, Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.quaternion import rotation_matrix
-from tiltquad_drake.validation import require_positive
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.quaternion import rotation_matrix
+from tiltquad_drake.core.validation import require_positive
 
 ARM_DIRECTIONS = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 """Outward unit vector of arm i (rows, body frame): rotor 1 on +x, 2 on +y, 3 on −x, 4 on −y.

@@ -25,14 +25,13 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
 from pydrake.math import RigidTransform
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.io import write_text_atomic
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.io import write_text_atomic
 
 
 def make_meshcat(port: int | None = None, host: str = "localhost") -> Meshcat:
@@ -153,21 +152,3 @@ def write_static_html(meshcat: Meshcat, path: str | os.PathLike[str], extra_html
         html = html[:cut] + extra_html + html[cut:] if cut >= 0 else html + extra_html
     write_text_atomic(path, html)
     return os.fspath(path)
-
-
-def write_tilt_replay(
-    log: Mapping[str, np.ndarray],
-    meta: Mapping[str, object],
-    path: str | os.PathLike[str],
-    meshcat: Meshcat | None = None,
-    **options: object,
-) -> Path:
-    """Record a tilting-quadrotor log and write its ``replay.html``; return its path.
-
-    ``meshcat`` None starts a short-lived loopback server (pydrake has no server-less Meshcat).
-    See :func:`tiltquad_drake.viz.tilt_animation.publish_run` for ``options``.
-    """
-    from tiltquad_drake.viz.tilt_animation import publish_run
-
-    publish_run(meshcat, log, meta, html_path=path, **options)
-    return Path(path)

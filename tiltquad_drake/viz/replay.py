@@ -1,6 +1,6 @@
 """Replay a saved log in a live Meshcat, or export its replay.html again.
 
-No re-simulation: the log (validated by :func:`tiltquad_drake.log_format.load_log`) holds every
+No re-simulation: the log (validated by :func:`tiltquad_drake.core.log_format.load_log`) holds every
 pose, tilt angle and flag. Tilting-quadrotor logs draw the room scene, illumination logs
 (``meta["kind"] == "illumination"``) the road scene of :mod:`.illumination_scene`.
 ``scripts/replay.py`` is the command-line front end of :func:`main`.
@@ -18,24 +18,24 @@ from typing import Any
 import numpy as np
 from pydrake.geometry import Meshcat
 
-from tiltquad_drake.errors import ConfigError
-from tiltquad_drake.log_format import load_log
-from tiltquad_drake.room import DEFAULT_ROOM, Room
-from tiltquad_drake.viz.drone_model import body_pose
-from tiltquad_drake.viz.illumination_parts import parts_for_log
-from tiltquad_drake.viz.illumination_scene import (
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.log_format import load_log
+from tiltquad_drake.illumination.scene.animation import (
     check_signals,
     publish_illumination_run,
     scene_settings,
 )
-from tiltquad_drake.viz.recording import frame_schedule, make_meshcat
-from tiltquad_drake.viz.tilt_animation import (
+from tiltquad_drake.illumination.scene.parts import parts_for_log
+from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
+from tiltquad_drake.tilt.scene.animation import (
     RecordingSummary,
     drone_look_from_meta,
     find_collision,
     publish_run,
 )
-from tiltquad_drake.viz.tilt_scene import TiltQuadScene
+from tiltquad_drake.tilt.scene.layout import TiltQuadScene
+from tiltquad_drake.viz.drone_model import body_pose
+from tiltquad_drake.viz.recording import frame_schedule, make_meshcat
 
 
 def load_tilt_log(path: str | os.PathLike[str]) -> tuple[dict[str, np.ndarray], dict[str, Any]]:

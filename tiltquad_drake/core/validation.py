@@ -1,0 +1,76 @@
+"""Small checks shared by every parameter dataclass and system input.
+
+Each raises :class:`~tiltquad_drake.core.errors.ConfigError` with the field name and the allowed
+range,
+so a bad value is reported where it enters rather than as a NaN deep inside a simulation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from tiltquad_drake.core.errors import ConfigError
+
+
+def require_finite(name: str, value: float | Sequence[float] | np.ndarray) -> np.ndarray:
+    """Return ``value`` as an array, or raise if any entry is NaN or infinite."""
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} must be finite, got {value!r}")
+    return arr
+
+
+def require_positive(name: str, value: float) -> float:
+    """Raise unless ``value`` is a finite number > 0."""
+    require_finite(name, value)
+    if not value > 0:
+        raise ConfigError(f"{name} must be > 0, got {value!r}")
+    return float(value)
+
+
+def require_nonnegative(name: str, value: float) -> float:
+    """Raise unless ``value`` is a finite number >= 0."""
+    require_finite(name, value)
+    if not value >= 0:
+        raise ConfigError(f"{name} must be >= 0, got {value!r}")
+    return float(value)
+
+
+def require_length(name: str, value: Sequence[float] | np.ndarray, length: int) -> np.ndarray:
+    """Return ``value`` as a finite 1-D array of exactly ``length`` entries, or raise."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (length,):
+        raise ConfigError(f"{name} must have {length} entries, got shape {arr.shape}")
+    return require_finite(name, arr)
+
+
+def require_in_range(name: str, value: float, low: float, high: float) -> float:
+    """Raise unless ``low <= value <= high`` (finite)."""
+    require_finite(name, value)
+    if not low <= value <= high:
+        raise ConfigError(f"{name} must be in [{low}, {high}], got {value!r}")
+    return float(value)
+
+
+def require_choice(name: str, value: str, choices: Sequence[str]) -> str:
+    """Raise unless ``value`` is one of ``choices``."""
+    if value not in choices:
+        raise ConfigError(f"{name} must be one of {list(choices)}, got {value!r}")
+    return value
+
+
+def check_input_vector(system: str, port: str, value: np.ndarray, size: int) -> np.ndarray:
+    """Validate a vector read from an input port inside a Calc method.
+
+    Drake already fixes port sizes when ports are connected; this catches fixed values of the
+    wrong size in tests and NaN values propagating from an upstream block, which would otherwise
+    turn the plant state silently into NaN.
+    """
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (size,):
+        raise ConfigError(f"{system}: input '{port}' must have size {size}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{system}: input '{port}' is not finite: {arr}")
+    return arr

@@ -1,0 +1,205 @@
+"""The illumination scenario: everything one run needs, loaded from the ``illumination:`` part of
+a scenario file with ``yaml_load_typed`` (fields override defaults; ``validate()`` afterwards).
+"""
+
+# No ``from __future__ import annotations``: yaml_load_typed reads the dataclass field types.
+
+import dataclasses
+import math
+
+import numpy as np
+
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.validation import (
+    require_choice,
+    require_in_range,
+    require_length,
+    require_nonnegative,
+    require_positive,
+)
+from tiltquad_drake.illumination.beam import cos_off_nadir, height_bound_m
+from tiltquad_drake.illumination.params import LampParams, QuadrotorParams
+from tiltquad_drake.illumination.road import RoadParams
+
+MODES = ("exact", "paper", "none")
+
+
+@dataclasses.dataclass
+class IlluminationTask:
+    """The paper's illumination requirements: E ≥ E0 at the spot, spot within ld_max of the
+    vehicle, horizontal offset lx (used by the printed θ0), and the desired spot l_d ahead."""
+
+    min_illuminance_lx: float = 250.0
+    max_illumination_distance_m: float = 20.0
+    max_horizontal_offset_m: float = 0.0
+    desired_illumination_distance_m: float = 1.5
+
+    def validate(self) -> "IlluminationTask":
+        require_positive("task.min_illuminance_lx", self.min_illuminance_lx)
+        require_positive("task.max_illumination_distance_m", self.max_illumination_distance_m)
+        require_nonnegative("task.max_horizontal_offset_m", self.max_horizontal_offset_m)
+        if self.max_horizontal_offset_m >= self.max_illumination_distance_m:
+            raise ConfigError(
+                "task.max_horizontal_offset_m must be < task.max_illumination_distance_m, got "
+                f"{self.max_horizontal_offset_m} >= {self.max_illumination_distance_m}"
+            )
+        require_in_range(
+            "task.desired_illumination_distance_m",
+            self.desired_illumination_distance_m,
+            -self.max_illumination_distance_m,
+            self.max_illumination_distance_m,
+        )
+        return self
+
+
+@dataclasses.dataclass
+class MpcParams:
+    """Linear MPC (paper's Δu form). Weights are quadratic-form weights (not squared later).
+
+    State weights follow χ = [x, ẋ, y, ẏ, z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇]: velocities and rates are
+    weighted as well as position and yaw, because weighting position and yaw alone let every
+    tried tuning tip past 90° in the catch-up transient. Input bounds are about hover when
+    ``input_bounds_about_hover`` (the paper's symmetric u_min = −u_max only makes sense for the
+    deviation variables of its linear model), and thrust is floored at ``min_thrust_n``.
+
+    Defaults, tuned on the default scenario: position 1, velocity 0.5, height 4 (it sets the
+    illuminance), roll/pitch 20 and their rates 2, yaw 2, yaw rate 1; Δu weights 0.1 (thrust)
+    and 2 (torques); terminal weight ×5. Doubling the position weights makes the unconstrained
+    run roll past 110° while the constrained one stays under 40°; halving the angle weights lets
+    the unconstrained run reach 89°. ``constraint_margin`` 0.05 (E0 + 5 %, ld_max − 5 %) keeps
+    the plant above E0 despite the linearisation: 259 lx minimum sampled every 1 ms.
+    """
+
+    period_s: float = 0.05
+    prediction_horizon: int = 20
+    control_horizon: int = 5
+    mode: str = "exact"
+    follow_height_m: float = 5.0
+    follow_behind_m: float = 0.0
+    state_weights: list[float] = dataclasses.field(
+        default_factory=lambda: [1.0, 0.5, 1.0, 0.5, 4.0, 1.0, 20.0, 2.0, 20.0, 2.0, 2.0, 1.0]
+    )
+    input_rate_weights: list[float] = dataclasses.field(
+        default_factory=lambda: [0.1, 2.0, 2.0, 2.0]
+    )
+    terminal_weight_scale: float = 5.0
+    attitude_feedforward: bool = True
+    u_max: list[float] = dataclasses.field(default_factory=lambda: [47.32, 23.66, 23.66, 11.83])
+    u_min: list[float] = dataclasses.field(default_factory=lambda: [-47.32, -23.66, -23.66, -11.83])
+    input_bounds_about_hover: bool = True
+    min_thrust_n: float = 0.0
+    constraint_margin: float = 0.05
+    soft_constraints: bool = True
+    slack_weight: float = 1.0e4
+    relinearize_yaw_step_deg: float = 5.0
+    osqp_max_iter: int = 4000
+    osqp_eps: float = 1.0e-4
+
+    def validate(self) -> "MpcParams":
+        require_positive("mpc.period_s", self.period_s)
+        require_choice("mpc.mode", self.mode, MODES)
+        if int(self.control_horizon) != self.control_horizon or self.control_horizon < 1:
+            raise ConfigError(
+                f"mpc.control_horizon must be an integer >= 1, got {self.control_horizon}"
+            )
+        if int(self.prediction_horizon) != self.prediction_horizon or not (
+            self.prediction_horizon >= self.control_horizon
+        ):
+            raise ConfigError(
+                "mpc.prediction_horizon must be an integer >= mpc.control_horizon, got "
+                f"{self.prediction_horizon} (control_horizon {self.control_horizon})"
+            )
+        require_positive("mpc.follow_height_m", self.follow_height_m)
+        require_nonnegative("mpc.follow_behind_m", abs(self.follow_behind_m))
+        for name, size in (("state_weights", 12), ("input_rate_weights", 4)):
+            values = require_length(f"mpc.{name}", getattr(self, name), size)
+            if np.any(values < 0):
+                raise ConfigError(f"mpc.{name} must be >= 0, got {list(values)}")
+        if np.any(require_length("mpc.input_rate_weights", self.input_rate_weights, 4) <= 0):
+            raise ConfigError("mpc.input_rate_weights must be > 0 (the QP must be strictly convex)")
+        require_positive("mpc.terminal_weight_scale", self.terminal_weight_scale)
+        lo = require_length("mpc.u_min", self.u_min, 4)
+        hi = require_length("mpc.u_max", self.u_max, 4)
+        if np.any(lo >= hi):
+            raise ConfigError(
+                f"mpc.u_min must be < mpc.u_max elementwise, got {list(lo)} / {list(hi)}"
+            )
+        require_nonnegative("mpc.min_thrust_n", self.min_thrust_n)
+        require_in_range("mpc.constraint_margin", self.constraint_margin, 0.0, 0.5)
+        require_positive("mpc.slack_weight", self.slack_weight)
+        require_positive("mpc.relinearize_yaw_step_deg", self.relinearize_yaw_step_deg)
+        require_positive("mpc.osqp_max_iter", self.osqp_max_iter)
+        require_positive("mpc.osqp_eps", self.osqp_eps)
+        return self
+
+    def input_bounds(self, hover_input: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Absolute (u_lo, u_hi) in N and N·m, hover offset and thrust floor applied."""
+        offset = hover_input if self.input_bounds_about_hover else np.zeros(4)
+        lo = np.asarray(self.u_min, dtype=float) + offset
+        hi = np.asarray(self.u_max, dtype=float) + offset
+        lo[0] = max(lo[0], self.min_thrust_n)
+        return lo, hi
+
+
+@dataclasses.dataclass
+class IlluminationScenario:
+    """One illumination run: vehicle, lamp, road, task, controller and start state.
+
+    ``initial_state`` is χ(0) = [x, ẋ, y, ẏ, z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇] (m, m/s, rad, rad/s),
+    by default at rest 4.5 m up, 4 m beside and 8 m behind the car, facing +x (yaw 0), so the
+    transient climbs, catches up and turns to the road heading π/2.
+    """
+
+    quadrotor: QuadrotorParams = dataclasses.field(default_factory=QuadrotorParams)
+    lamp: LampParams = dataclasses.field(default_factory=LampParams)
+    road: RoadParams = dataclasses.field(default_factory=RoadParams)
+    task: IlluminationTask = dataclasses.field(default_factory=IlluminationTask)
+    mpc: MpcParams = dataclasses.field(default_factory=MpcParams)
+    initial_state: list[float] = dataclasses.field(
+        default_factory=lambda: [4.0, 0.0, -8.0, 0.0, 4.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    )
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> "IlluminationScenario":
+        """Validate every part, then the cross-field consistency of the illumination bounds."""
+        for part in (self.quadrotor, self.lamp, self.road, self.task, self.mpc):
+            part.validate()
+        x0 = require_length("initial_state", self.initial_state, 12)
+        I0, E0 = self.lamp.intensity_cd, self.task.min_illuminance_lx
+        h_ref = self.mpc.follow_height_m
+        if h_ref >= math.sqrt(I0 / E0):
+            raise ConfigError(
+                f"task.min_illuminance_lx = {E0} lx is more than lamp.intensity_cd = {I0} cd gives "
+                f"at mpc.follow_height_m = {h_ref} m even straight down "
+                f"(I0/h² = {I0 / h_ref**2:.1f} lx)"
+            )
+        e_ctrl = E0 * (1.0 + self.mpc.constraint_margin)
+        pitch = self.quadrotor.cruise_pitch_rad(self.road.speed_m_s)
+        c_cruise = float(cos_off_nadir(0.0, pitch, self.lamp.mounting_tilt_rad))
+        if h_ref > height_bound_m(I0, e_ctrl, c_cruise):
+            e_cruise = I0 * c_cruise**3 / h_ref**2
+            raise ConfigError(
+                "the cruise is infeasible: at mpc.follow_height_m = "
+                f"{h_ref} m with lamp.mounting_tilt_deg = {self.lamp.mounting_tilt_deg}° and the "
+                f"{math.degrees(pitch):.1f}° cruise pitch, E = {e_cruise:.1f} lx "
+                f"< task.min_illuminance_lx·(1 + mpc.constraint_margin) = {e_ctrl:.1f} lx"
+            )
+        u_lo, u_hi = self.mpc.input_bounds(self.quadrotor.hover_input())
+        if not u_lo[0] < self.quadrotor.hover_thrust_n < u_hi[0]:
+            raise ConfigError(
+                f"mpc.u_min/mpc.u_max/mpc.min_thrust_n give the thrust range "
+                f"[{u_lo[0]}, {u_hi[0]}] N "
+                f"that does not contain the hover thrust {self.quadrotor.hover_thrust_n:.3f} N"
+            )
+        if x0[4] <= 0:
+            raise ConfigError(f"initial_state[4] (height z) must be > 0 m, got {x0[4]}")
+        if self.mpc.mode == "exact":
+            c0 = float(cos_off_nadir(x0[6], x0[8], self.lamp.mounting_tilt_rad))
+            if c0 <= 0 or x0[4] > height_bound_m(I0, E0, c0):
+                raise ConfigError(
+                    "initial_state violates the illuminance constraint of mpc.mode 'exact': "
+                    f"height {x0[4]} m, beam cos(off-nadir) {c0:.3f}"
+                )
+        return self

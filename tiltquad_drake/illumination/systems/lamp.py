@@ -1,0 +1,91 @@
+"""``Lamp``: where a body-fixed lamp lights the ground and how brightly (see :mod:`.beam`)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+
+from tiltquad_drake.core.validation import check_input_vector
+from tiltquad_drake.illumination.beam import (
+    MIN_COS_OFF_NADIR,
+    beam_axis_world,
+    illuminance_lx,
+    lit_ellipse,
+)
+from tiltquad_drake.illumination.params import LampParams
+
+
+class Lamp(LeafSystem):
+    """Illumination model of a point source on the quadrotor, beam −z_body tilted forward.
+
+    .. code-block:: yaml
+
+        name: Lamp
+        input_ports:
+        - state           # quadrotor χ (12), EulerQuadrotorPlant convention
+        - vehicle_pose    # [x, y, z, ψ] of the ground vehicle (m, rad)
+        output_ports:
+        - spot            # beam-axis ∩ ground [x, y, 0] (m)
+        - spot_offset     # spot relative to the vehicle: [ahead along ψ, left of it] (m)
+        - illuminance     # [E] = I0 cos³γ / h² at the spot (lx); 0 if the beam misses
+        - off_nadir_angle # [γ] of the beam axis (rad)
+        - lit_ellipse     # [cx, cy, semi-major, semi-minor, azimuth, valid] (m, rad, 0/1)
+
+    When the axis points within 5° of the horizon (or the lamp is below ground) the spot is
+    placed tan(85°)·h away along the axis azimuth, E = 0 and the ellipse is invalid, so outputs
+    stay finite for loggers and the visualisation.
+    """
+
+    def __init__(self, params: LampParams) -> None:
+        super().__init__()
+        self._params = params.validate()
+        self._tilt = params.mounting_tilt_rad
+        self._state = self.DeclareVectorInputPort("state", 12)
+        self._vehicle = self.DeclareVectorInputPort("vehicle_pose", 4)
+        self.DeclareVectorOutputPort("spot", 3, self._calc_spot)
+        self.DeclareVectorOutputPort("spot_offset", 2, self._calc_offset)
+        self.DeclareVectorOutputPort("illuminance", 1, self._calc_illuminance)
+        self.DeclareVectorOutputPort("off_nadir_angle", 1, self._calc_gamma)
+        self.DeclareVectorOutputPort("lit_ellipse", 6, self._calc_ellipse)
+
+    @property
+    def params(self) -> LampParams:
+        """The lamp parameters."""
+        return self._params
+
+    def _geometry(self, context: Context) -> tuple[np.ndarray, np.ndarray, float]:
+        x = check_input_vector("Lamp", "state", self._state.Eval(context), 12)
+        axis, _ = beam_axis_world(x[6], x[8], x[10], self._tilt)
+        return np.array([x[0], x[2], x[4]]), axis, float(-axis[2])
+
+    def _calc_spot(self, context: Context, output: BasicVector) -> None:
+        position, axis, c = self._geometry(context)
+        h = max(position[2], 0.0)
+        if c > MIN_COS_OFF_NADIR:
+            spot = position[:2] + h * axis[:2] / c
+        else:
+            horiz = axis[:2] / max(np.linalg.norm(axis[:2]), 1e-12)
+            spot = position[:2] + h * math.tan(math.acos(MIN_COS_OFF_NADIR)) * horiz
+        output.SetFromVector([spot[0], spot[1], 0.0])
+
+    def _calc_offset(self, context: Context, output: BasicVector) -> None:
+        pose = check_input_vector("Lamp", "vehicle_pose", self._vehicle.Eval(context), 4)
+        spot = self.get_output_port(0).Eval(context)
+        d = spot[:2] - pose[:2]
+        ch, sh = math.cos(pose[3]), math.sin(pose[3])
+        output.SetFromVector([ch * d[0] + sh * d[1], -sh * d[0] + ch * d[1]])
+
+    def _calc_illuminance(self, context: Context, output: BasicVector) -> None:
+        position, _, c = self._geometry(context)
+        output.SetFromVector([float(illuminance_lx(self._params.intensity_cd, c, position[2]))])
+
+    def _calc_gamma(self, context: Context, output: BasicVector) -> None:
+        _, _, c = self._geometry(context)
+        output.SetFromVector([math.acos(min(1.0, max(-1.0, c)))])
+
+    def _calc_ellipse(self, context: Context, output: BasicVector) -> None:
+        position, axis, _ = self._geometry(context)
+        ellipse, valid = lit_ellipse(position, axis, self._params.half_angle_rad)
+        output.SetFromVector(np.append(ellipse, 1.0 if valid else 0.0))

@@ -1,0 +1,97 @@
+"""Configuration of the tilting-quadrotor NMPC (defaults: the authors' reference code)."""
+
+import dataclasses
+from typing import Self
+
+import numpy as np
+
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.validation import (
+    require_choice,
+    require_length,
+    require_nonnegative,
+    require_positive,
+)
+
+SOLVERS = ("snopt", "ipopt", "rti")
+RTI_QP_SOLVERS = ("condensed", "osqp", "clarabel")
+INPUT_TARGETS = ("zero", "hover")
+
+
+@dataclasses.dataclass
+class NmpcConfig:
+    """NMPC weights, horizon, bounds and solver choice.
+
+    Cost (the report's eq. 7 as MATLAB's nlmpc evaluates it, with Ts-spaced predictions):
+
+        J = Σ_{k=1..N} ‖x_k − r_k‖²_Q + Σ_{k=0..N−1} ‖u_k − u_target‖²_R + ‖u_k − u_{k−1}‖²_Rd
+
+    where u_{−1} is the previously applied input and r_k the reference at t + k·Ts. With
+    ``matlab_weight_semantics`` (default) the printed weights w are used as MATLAB uses them,
+    inside the square: Q = diag(w²). The printed numbers used directly as quadratic weights make
+    the u² penalty on the hover thrust win over z tracking within the 0.125 s horizon and the
+    vehicle sinks to the floor (REFERENCE.md). ``input_target`` 'zero' penalises u itself, as
+    nlmpc does by default (a small steady thrust deficit results); 'hover' centres it on the
+    hover wrench.
+    """
+
+    sample_period_s: float = 0.025
+    horizon: int = 5
+    state_weights: list[float] = dataclasses.field(
+        default_factory=lambda: [40, 40, 10, 10, 10, 10, 15, 15, 15, 15, 5, 5, 5]
+    )
+    input_weights: list[float] = dataclasses.field(default_factory=lambda: [0.1] * 6)
+    input_rate_weights: list[float] = dataclasses.field(default_factory=lambda: [0.1] * 6)
+    matlab_weight_semantics: bool = True
+    input_target: str = "zero"
+    position_lower_m: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    position_upper_m: list[float] = dataclasses.field(default_factory=lambda: [10.0, 10.0, 4.0])
+    solver: str = "snopt"
+    # SNOPT major / IPOPT iterations; 0 forces a failure (used by fault-injection tests).
+    max_iterations: int = 100
+    # Wall-clock limit per solve (s); a slower solve counts as a failure. 0 = no limit.
+    time_limit_s: float = 0.0
+    rti_qp_solver: str = "condensed"
+    # λ (1/s) of the quaternion-norm stabilisation term in the prediction model.
+    quaternion_stabilization: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> Self:
+        """Raise :class:`ConfigError` naming the first invalid field; return self."""
+        require_positive("sample_period_s", self.sample_period_s)
+        if not isinstance(self.horizon, int) or isinstance(self.horizon, bool) or self.horizon < 1:
+            raise ConfigError(f"horizon must be an integer >= 1, got {self.horizon!r}")
+        for name, size in (
+            ("state_weights", 13),
+            ("input_weights", 6),
+            ("input_rate_weights", 6),
+        ):
+            w = require_length(name, getattr(self, name), size)
+            if np.any(w < 0):
+                raise ConfigError(f"{name} must be >= 0, got {list(w)}")
+        lo = require_length("position_lower_m", self.position_lower_m, 3)
+        hi = require_length("position_upper_m", self.position_upper_m, 3)
+        if np.any(lo >= hi):
+            raise ConfigError(
+                f"position_lower_m must be < position_upper_m per axis, got {list(lo)}, {list(hi)}"
+            )
+        require_choice("solver", self.solver, SOLVERS)
+        require_choice("rti_qp_solver", self.rti_qp_solver, RTI_QP_SOLVERS)
+        require_choice("input_target", self.input_target, INPUT_TARGETS)
+        bad_int = isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int)
+        if bad_int or self.max_iterations < 0:
+            raise ConfigError(f"max_iterations must be an integer >= 0, got {self.max_iterations}")
+        require_nonnegative("time_limit_s", self.time_limit_s)
+        require_nonnegative("quaternion_stabilization", self.quaternion_stabilization)
+        return self
+
+    def quadratic_weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Diagonals of Q (13), R (6), Rd (6) as used in the quadratic cost."""
+        p = 2 if self.matlab_weight_semantics else 1
+        return (
+            np.asarray(self.state_weights, float) ** p,
+            np.asarray(self.input_weights, float) ** p,
+            np.asarray(self.input_rate_weights, float) ** p,
+        )

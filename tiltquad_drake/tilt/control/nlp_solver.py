@@ -1,0 +1,296 @@
+"""SNOPT / IPOPT back end: the OCP of :mod:`.ocp` as one ``MathematicalProgram``, built once.
+
+Decision variables: z = [u_0..u_{N−1}, x_1..x_N] in scaled units z̃ = z / s (see
+:func:`variable_scaling`); x_0 is a parameter. Each step only updates numbers in place: x_0
+(read by the defect callback), the linear and constant terms of the two quadratic costs
+(``UpdateCoefficients``), and the warm start (``Solve(prog, guess, options)``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
+from pydrake.solvers import (
+    IpoptSolver,
+    MathematicalProgram,
+    MathematicalProgramResult,
+    SnoptSolver,
+    SolverOptions,
+)
+
+from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.control.model import NU, NX, rk4_step_jacobians
+from tiltquad_drake.tilt.control.ocp import OcpData, align_reference_quaternions
+from tiltquad_drake.tilt.control.solvers import (
+    STATUS_EXCEPTION,
+    STATUS_FAILED,
+    STATUS_SUCCESS,
+    STATUS_TIME_LIMIT,
+    SolveResult,
+)
+from tiltquad_drake.tilt.params import TiltQuadParams
+
+# SNOPT (7.4 in Drake). Optimality 1e-5 (default 2e-6): 5–9 function evaluations per solve,
+# and the first input within 0.1 N / 2e-3 N·m of a 1e-9 solve (p95 0.06 N) open loop; 1e-4 saves
+# one evaluation but lets the force drift by up to 0.9 N, 1e-6 costs one or two more. Over the
+# nominal 25 s closed loop, 1e-4, 1e-5 and 1e-6 track identically (RMS 4.73 cm) at per-step
+# medians of 6.6, 7.5 and 8.8 ms. Verify level −1 skips SNOPT's finite-difference gradient check
+# (the gradients are tested). n = 95 > 75 selects limited-memory BFGS: measured faster here than
+# "Hessian full memory" (4.9 vs 6.5 ms) for the same evaluations.
+SNOPT_OPTIONS: dict[str, float | int] = {
+    "Major optimality tolerance": 1e-5,
+    "Major feasibility tolerance": 1e-6,
+    "Verify level": -1,
+}
+# IPOPT: Drake passes no Hessian, so limited-memory quasi-Newton (L-BFGS). ~16 evaluations and
+# ~45 ms per solve, nearly all inside IPOPT; the first input agrees with the tight SNOPT solve to
+# 1e-5 N. Unscaled it takes 350–560 evaluations and ~1 s, often hitting max_iter.
+IPOPT_OPTIONS: dict[str, float | int | str] = {
+    "hessian_approximation": "limited-memory",
+    "tol": 1e-6,
+    "acceptable_tol": 1e-4,
+    "print_level": 0,
+    "sb": "yes",
+}
+# SNOPT info codes 5 and 6 are elastic mode: the constraints were found infeasible.
+_SNOPT_INFEASIBLE = (5, 6)
+
+
+def variable_scaling(input_hessian_diag: np.ndarray, state_hessian_diag: np.ndarray) -> np.ndarray:
+    """Scale s_i = 1/√H_ii of each variable (H the cost Hessian in z; s_i = 1 where H_ii = 0).
+
+    In z̃ = z/s the cost Hessian has a unit diagonal (exactly the identity on the states), so the
+    quasi-Newton Hessians of SNOPT and IPOPT, which start from a multiple of the identity, start
+    almost exact. With the raw weights (0.06 … 3200) SNOPT needs 16–60 function evaluations per
+    solve; scaled, 5–8.
+    """
+    d = np.concatenate([input_hessian_diag, state_hessian_diag])
+    return np.where(d > 0, 1.0 / np.sqrt(np.where(d > 0, d, 1.0)), 1.0)
+
+
+class Rk4Defects:
+    """x_{k+1} − RK4(x_k, u_k, Ts), k = 0..N−1, as one Drake constraint callback over z̃.
+
+    One callback for all intervals: each call from Drake costs ~0.15 ms of AutoDiffXd
+    conversion, mostly per object, so N small constraints would cost more. Drake's solvers seed
+    the binding's AutoDiffXd with the identity; the callback then returns the analytic Jacobian
+    as the output's derivatives directly (chaining through the input derivatives otherwise).
+    ``x0`` (13) is a parameter the solver sets before each solve.
+    """
+
+    def __init__(self, data: OcpData, scale: np.ndarray) -> None:
+        self._data = data
+        N = data.horizon
+        self.nz = N * (NU + NX)
+        self.scale = np.asarray(scale, float)
+        self.x0 = np.zeros(NX)
+        self.evaluations = 0
+        self._z = np.zeros(self.nz)
+        self._X = np.zeros((N, NX))  # RK4 start states x_0..x_{N−1}
+        self._jac = np.zeros((N * NX, self.nz))  # ∂defects/∂z̃
+        rows = np.arange(N * NX).reshape(N, NX)
+        u_cols = np.arange(N * NU).reshape(N, NU)
+        x_cols = N * NU + np.arange(N * NX).reshape(N, NX)
+        # Flat indices of the −∂x⁺/∂u blocks (k, i, j) and the −∂x⁺/∂x blocks (k ≥ 1).
+        b_idx = rows[:, :, None] * self.nz + u_cols[:, None, :]
+        a_idx = rows[1:, :, None] * self.nz + x_cols[:-1, None, :]
+        self._b_idx, self._a_idx = b_idx.ravel(), a_idx.ravel()
+        self._b_scale = -np.broadcast_to(self.scale[u_cols][:, None, :], b_idx.shape).ravel()
+        self._a_scale = -np.broadcast_to(self.scale[x_cols[:-1]][:, None, :], a_idx.shape).ravel()
+        self._jac[rows.ravel(), x_cols.ravel()] = self.scale[x_cols.ravel()]  # +I on x_{k+1}
+        eye_idx = rows.ravel() * self.nz + x_cols.ravel()
+        flat = np.sort(np.concatenate([self._b_idx, self._a_idx, eye_idx]))
+        self._pattern = [(int(i) // self.nz, int(i) % self.nz) for i in flat]
+
+    def sparsity_pattern(self) -> list[tuple[int, int]]:
+        """(row, column) of every structurally nonzero Jacobian entry."""
+        return list(self._pattern)
+
+    def values(self, z_scaled: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Defects (N·13, in state units) and, if asked, ∂/∂z̃ (N·13, nz) for a float z̃."""
+        N = self._data.horizon
+        z = np.multiply(z_scaled, self.scale, out=self._z)
+        U = z[: N * NU].reshape(N, NU)
+        states = z[N * NU :].reshape(N, NX)
+        self._X[0] = self.x0
+        self._X[1:] = states[:-1]
+        Xn, Ax, Bu = rk4_step_jacobians(self._data.model, self._X, U, self._data.step_s)
+        if with_jacobian:
+            flat = self._jac.reshape(-1)
+            flat[self._b_idx] = Bu.reshape(-1) * self._b_scale
+            flat[self._a_idx] = Ax[1:].reshape(-1) * self._a_scale
+        return (states - Xn).ravel(), self._jac
+
+    def __call__(self, z: np.ndarray) -> np.ndarray:
+        self.evaluations += 1
+        if z.dtype != object:
+            return self.values(np.asarray(z, float), False)[0]
+        F, G = self.values(np.fromiter(map(AutoDiffXd.value, z), float, self.nz), True)
+        d0, dn = z[0].derivatives(), z[-1].derivatives()
+        if not (d0.size == self.nz and d0[0] == d0.sum() == 1.0 and dn[-1] == dn.sum() == 1.0):
+            G = G @ ExtractGradient(z)
+        return InitializeAutoDiff(F, G)[:, 0]
+
+
+class NlpSolver:
+    """:class:`~.solvers.OcpSolver` with SNOPT or IPOPT (``config.solver``).
+
+    The defects are one generic constraint whose callback returns values and the exact
+    Jacobian (:class:`Rk4Defects`); the cost is two ``QuadraticCost`` terms (states; inputs with
+    the rate term); the room bounds are one ``BoundingBoxConstraint`` on the positions of
+    x_1..x_N.
+
+    Quaternion: the references are flipped to the hemisphere of the measured q before the cost
+    is set (q and −q are one attitude; :func:`~.ocp.align_reference_quaternions`). Its unit norm
+    is not a constraint: the states are fixed by x_0 and the inputs through the defects, and RK4
+    with the model's λ(1 − |q|²)q term keeps |q| = 1 to 1e-8 over the horizon even at 1 rad/s
+    (tests); a norm equality would be redundant with the defects (dependent constraint gradients
+    at the solution), which SQP and interior-point methods handle badly.
+    """
+
+    def __init__(self, config: NmpcConfig, params: TiltQuadParams) -> None:
+        if config.solver not in ("snopt", "ipopt"):
+            raise ValueError(f"NlpSolver handles 'snopt' or 'ipopt', got {config.solver!r}")
+        self._data = data = OcpData.from_config(config, params)
+        self._name = config.solver
+        self._max_iterations = config.max_iterations
+        self._time_limit_s = config.time_limit_s
+        N = data.horizon
+        Q, R, Rd = data.state_weight, data.input_weight, data.rate_weight
+        D = np.eye(N) - np.eye(N, k=-1)  # row k: u_k − u_{k−1}; u_{−1} enters the linear term
+        input_hessian = 2.0 * (np.kron(np.eye(N), np.diag(R)) + np.kron(D.T @ D, np.diag(Rd)))
+        state_hessian_diag = 2.0 * np.tile(Q, N)
+        self._scale = scale = variable_scaling(np.diag(input_hessian), state_hessian_diag)
+        self._su, self._sx = scale[: N * NU], scale[N * NU :]
+        self._input_hessian = self._su[:, None] * input_hessian * self._su[None, :]
+        self._state_hessian = np.diag(state_hessian_diag * self._sx**2)
+
+        prog = self._prog = MathematicalProgram()
+        # Vectors, not matrices: the program's variable order is then exactly z.
+        u = prog.NewContinuousVariables(N * NU, "u_scaled")
+        x = prog.NewContinuousVariables(N * NX, "x_scaled")
+        z = np.concatenate([u, x])
+        self._defects = Rk4Defects(data, scale)
+        zeros = np.zeros(N * NX)
+        binding = prog.AddConstraint(self._defects, zeros, zeros, z, "rk4_defects")
+        binding.evaluator().SetGradientSparsityPattern(self._defects.sparsity_pattern())
+        self._state_cost = prog.AddQuadraticCost(
+            self._state_hessian, np.zeros(N * NX), x, is_convex=True
+        ).evaluator()
+        self._input_cost = prog.AddQuadraticCost(
+            self._input_hessian, np.zeros(N * NU), u, is_convex=True
+        ).evaluator()
+        position = (np.arange(N)[:, None] * NX + np.arange(3)[None, :]).ravel()
+        sp = self._sx[position]
+        lo, hi = np.tile(data.position_lower_m, N) / sp, np.tile(data.position_upper_m, N) / sp
+        self._position_bounds = prog.AddBoundingBoxConstraint(lo, hi, x[position]).evaluator()
+        assert list(prog.FindDecisionVariableIndices(z)) == list(range(z.size))
+        self._solver, self._options = self._make_solver()
+        # Load the compiled kernels now, not inside the first timed solve (~0.4 s from cache).
+        self._defects.values(np.zeros(z.size), True)
+
+    def _make_solver(self) -> tuple[SnoptSolver | IpoptSolver, SolverOptions]:
+        solver = SnoptSolver() if self._name == "snopt" else IpoptSolver()
+        options = SolverOptions()
+        sid = solver.solver_id()
+        if self._name == "snopt":
+            for key, value in SNOPT_OPTIONS.items():
+                options.SetOption(sid, key, value)
+            options.SetOption(sid, "Major iterations limit", self._max_iterations)
+            if self._time_limit_s > 0:
+                options.SetOption(sid, "Time limit", self._time_limit_s)
+        else:
+            for key, value in IPOPT_OPTIONS.items():
+                options.SetOption(sid, key, value)
+            options.SetOption(sid, "max_iter", self._max_iterations)
+            if self._time_limit_s > 0:
+                options.SetOption(sid, "max_wall_time", self._time_limit_s)
+        return solver, options
+
+    @property
+    def program(self) -> MathematicalProgram:
+        """The program, built once (variables in scaled units; for inspection and tests)."""
+        return self._prog
+
+    @property
+    def scale(self) -> np.ndarray:
+        """Variable scaling s (N·19): the program's variables are z / s."""
+        return self._scale.copy()
+
+    def _update_costs(self, references: np.ndarray, previous_input: np.ndarray) -> None:
+        d = self._data
+        Qr = references * d.state_weight
+        self._state_cost.UpdateCoefficients(
+            self._state_hessian, -2.0 * Qr.ravel() * self._sx, float(np.sum(Qr * references)), True
+        )
+        Ru = d.input_weight * d.input_target
+        b = np.tile(-2.0 * Ru, d.horizon)
+        b[:NU] -= 2.0 * d.rate_weight * previous_input
+        c = d.horizon * float(Ru @ d.input_target) + float(
+            previous_input @ (d.rate_weight * previous_input)
+        )
+        self._input_cost.UpdateCoefficients(self._input_hessian, b * self._su, c, True)
+
+    def solve(
+        self,
+        x0: np.ndarray,
+        references: np.ndarray,
+        previous_input: np.ndarray,
+        warm_inputs: np.ndarray,
+        warm_states: np.ndarray,
+    ) -> SolveResult:
+        """Solve one step; see :meth:`~tiltquad_drake.tilt.control.solvers.OcpSolver.solve`.
+
+        ``iterations`` counts dynamics-constraint evaluations (Drake exposes neither solver's
+        iteration count). ``config.max_iterations == 0`` and non-finite arguments return a
+        failure without calling the solver.
+        """
+        start = time.perf_counter()
+        N = self._data.horizon
+        x0 = np.asarray(x0, float).reshape(NX)
+        previous_input = np.asarray(previous_input, float).reshape(NU)
+        warm_inputs = np.asarray(warm_inputs, float).reshape(N, NU)
+        warm_states = np.asarray(warm_states, float).reshape(N + 1, NX)
+        references = np.asarray(references, float).reshape(N, NX)
+        given = (x0, references, previous_input, warm_inputs, warm_states)
+        self._defects.evaluations = 0
+        if self._max_iterations == 0 or not all(np.isfinite(a).all() for a in given):
+            return self._failed(STATUS_FAILED, warm_inputs, warm_states, x0, start)
+        self._defects.x0[:] = x0
+        try:
+            self._update_costs(align_reference_quaternions(references, x0[6:10]), previous_input)
+            guess = np.concatenate([warm_inputs.ravel(), warm_states[1:].ravel()]) / self._scale
+            result = self._solver.Solve(self._prog, guess, self._options)
+        except Exception:  # noqa: BLE001 - a solve must never stop the flight
+            return self._failed(STATUS_EXCEPTION, warm_inputs, warm_states, x0, start)
+        return self._result(result, x0, start)
+
+    def _result(
+        self, result: MathematicalProgramResult, x0: np.ndarray, start: float
+    ) -> SolveResult:
+        N = self._data.horizon
+        z = result.get_x_val() * self._scale
+        inputs = z[: N * NU].reshape(N, NU)
+        states = np.vstack([x0, z[N * NU :].reshape(N, NX)])
+        cost = float(result.get_optimal_cost())
+        success = result.is_success() and bool(np.isfinite(z).all()) and np.isfinite(cost)
+        if self._name == "snopt" and result.get_solver_details().info in _SNOPT_INFEASIBLE:
+            success = False
+        status = STATUS_SUCCESS if success else STATUS_FAILED
+        elapsed = time.perf_counter() - start
+        if self._time_limit_s > 0 and elapsed > self._time_limit_s:
+            success, status = False, STATUS_TIME_LIMIT
+        evals = self._defects.evaluations
+        return SolveResult(success, status, inputs, states, cost, evals, elapsed)
+
+    def _failed(
+        self, status: int, inputs: np.ndarray, states: np.ndarray, x0: np.ndarray, start: float
+    ) -> SolveResult:
+        """A failure carrying the warm start as its (unused) plan."""
+        states = states.copy()
+        states[0] = x0
+        elapsed = time.perf_counter() - start
+        evals = self._defects.evaluations
+        return SolveResult(False, status, inputs.copy(), states, np.nan, evals, elapsed)

@@ -1,0 +1,227 @@
+"""TiltQuadNmpc: the NMPC as a Drake LeafSystem — timing, state, fallback; no OCP math."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+
+import numpy as np
+from pydrake.systems.framework import Context, DiscreteValues, EventStatus, LeafSystem
+
+from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.control.model import NU, NX
+from tiltquad_drake.tilt.control.ocp import OcpData, initial_plan, shift_plan
+from tiltquad_drake.tilt.control.solvers import (
+    STATUS_EXCEPTION,
+    STATUS_FAILED,
+    STATUS_FALLBACK,
+    STATUS_SUCCESS,
+    STATUS_TIME_LIMIT,
+    OcpSolver,
+    SolveResult,
+    make_solver,
+)
+from tiltquad_drake.tilt.params import TiltQuadParams
+
+# Layout of the ``counters`` discrete-state group.
+_STEPS, _SOLVES, _FAILURES, _CONSECUTIVE, _PLAN_VALID, _UPDATE_TIME = range(6)
+
+
+class TiltQuadNmpc(LeafSystem):
+    """Nonlinear MPC of the tilting quadrotor (the report's eq. 7, see :class:`NmpcConfig`).
+
+    .. pydrake_system::
+
+        name: TiltQuadNmpc
+        input_ports:
+        - state
+        - reference_horizon
+        output_ports:
+        - wrench
+        - solver_stats
+
+    Ports (SI units):
+
+    - ``state`` (13): measured x = [p (m), v (m/s), q = [w, x, y, z], ω (rad/s)].
+    - ``reference_horizon`` (13·N): references r_1..r_N at t + Ts .. t + N·Ts, stacked.
+    - ``wrench`` (6): body force (N) and torque (N·m) to apply: u_0 of the last plan, held
+      between updates (zero-order hold). Before the first update it is the hover wrench.
+    - ``solver_stats`` (4): [solve time (s), status code (``control.solvers.STATUS_*``), cost,
+      iterations (the back end's count; NLP back ends count constraint evaluations)].
+
+    Every Ts (offset 0) a discrete update solves the OCP from the measured state with u_{−1} =
+    the input applied so far, warm-started from the last plan shifted; outputs only read the
+    state. Cost: J = Σ_{k=1..N} ‖x_k − r_k‖²_Q + Σ_{k=0..N−1} ‖u_k − u_target‖²_R +
+    ‖u_k − u_{k−1}‖²_Rd, with the room bounds on the predicted positions.
+
+    Fallback: when the solve fails, times out (``config.time_limit_s``), raises, or its input is
+    not finite — or when the measured state or references are not finite (the solver is then
+    not called) — the controller applies the next input of the last successful plan (u_1, then
+    u_2, … on consecutive fallbacks), then the hover wrench once the plan is exhausted; it counts
+    the failure and reports the reason as the status (``STATUS_FALLBACK`` for invalid inputs).
+
+    ``solver`` replaces the back end built from ``config.solver``. ``fail_on_steps`` (testing
+    aid for fault injection) makes the updates with these 0-based indices fail as if the solver
+    had (status ``STATUS_FAILED``) without calling it.
+
+    Discrete state groups: applied input (6); plan inputs (N·6) and states ((N+1)·13) of the last
+    successful solve; stats (4); counters [updates, solver calls, failures, consecutive
+    fallbacks, plan valid, last update wall time (s)]. Read them with the methods below.
+    """
+
+    def __init__(
+        self,
+        config: NmpcConfig,
+        params: TiltQuadParams,
+        *,
+        solver: OcpSolver | None = None,
+        fail_on_steps: Iterable[int] | None = None,
+    ) -> None:
+        super().__init__()
+        config.validate()
+        params.validate()
+        self._data = OcpData.from_config(config, params)
+        self._solver = solver if solver is not None else make_solver(config, params)
+        self._time_limit_s = config.time_limit_s
+        self._fail_on_steps = frozenset(int(k) for k in (fail_on_steps or ()))
+        self._hover = params.hover_wrench()
+        self._step_times: list[float] = []
+        N = self._horizon = config.horizon
+        self.DeclareVectorInputPort("state", NX)
+        self.DeclareVectorInputPort("reference_horizon", NX * N)
+        self._input = self.DeclareDiscreteState(self._hover)
+        self._plan_u = self.DeclareDiscreteState(np.tile(self._hover, N))
+        self._plan_x = self.DeclareDiscreteState(np.zeros((N + 1) * NX))
+        self._stats = self.DeclareDiscreteState(np.array([0.0, STATUS_SUCCESS, 0.0, 0.0]))
+        self._counters = self.DeclareDiscreteState(np.zeros(6))
+        self.DeclarePeriodicDiscreteUpdateEvent(config.sample_period_s, 0.0, self._update)
+        self.DeclareStateOutputPort("wrench", self._input)
+        self.DeclareStateOutputPort("solver_stats", self._stats)
+
+    # -- reading the state ----------------------------------------------------------------
+
+    def _counter(self, context: Context, index: int) -> float:
+        return context.get_discrete_state(self._counters).GetAtIndex(index)
+
+    def step_count(self, context: Context) -> int:
+        """Number of control updates so far."""
+        return int(self._counter(context, _STEPS))
+
+    def solve_count(self, context: Context) -> int:
+        """Number of solver calls (updates minus skipped ones: invalid input, injected fault)."""
+        return int(self._counter(context, _SOLVES))
+
+    def failure_count(self, context: Context) -> int:
+        """Number of updates that fell back (failed, timed out, raised, invalid input)."""
+        return int(self._counter(context, _FAILURES))
+
+    def consecutive_fallbacks(self, context: Context) -> int:
+        """Fallbacks since the last successful solve."""
+        return int(self._counter(context, _CONSECUTIVE))
+
+    def last_update_time_s(self, context: Context) -> float:
+        """Wall time (s) of the last whole update: input reads, solve, bookkeeping."""
+        return float(self._counter(context, _UPDATE_TIME))
+
+    def step_times(self, context: Context | None = None) -> np.ndarray:
+        """Wall time (s) of every update this system has run, in order, for benchmarks.
+
+        A wall-clock log, not state: it belongs to the system object (all its contexts);
+        :meth:`clear_step_times` empties it.
+        """
+        return np.asarray(self._step_times, float)
+
+    def clear_step_times(self) -> None:
+        """Empty the :meth:`step_times` log."""
+        self._step_times.clear()
+
+    def planned_inputs(self, context: Context) -> np.ndarray:
+        """u_0..u_{N−1} (N, 6) of the last successful plan."""
+        return context.get_discrete_state(self._plan_u).value().reshape(self._horizon, NU).copy()
+
+    def planned_states(self, context: Context) -> np.ndarray:
+        """x_0..x_N (N+1, 13) of the last successful plan (zeros before the first)."""
+        x = context.get_discrete_state(self._plan_x).value()
+        return x.reshape(self._horizon + 1, NX).copy()
+
+    # -- the update -----------------------------------------------------------------------
+
+    def _warm_start(
+        self, context: Context, x0: np.ndarray, offset: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The last plan shifted ``offset`` steps, or a hold of the applied input."""
+        applied = context.get_discrete_state(self._input).value()
+        if not self._counter(context, _PLAN_VALID) or offset >= self._horizon:
+            return initial_plan(self._data, x0, applied)
+        u, x = self.planned_inputs(context), self.planned_states(context)
+        for _ in range(offset):
+            u, x = shift_plan(u, x)
+        return u, x
+
+    def _solve(
+        self, context: Context, x0: np.ndarray, refs: np.ndarray, step: int
+    ) -> tuple[SolveResult | None, int]:
+        """(result or None, status); any status but success means fall back."""
+        if not (np.isfinite(x0).all() and np.isfinite(refs).all()):
+            return None, STATUS_FALLBACK
+        if step in self._fail_on_steps:
+            return None, STATUS_FAILED
+        offset = int(self._counter(context, _CONSECUTIVE)) + 1
+        warm_u, warm_x = self._warm_start(context, x0, offset)
+        previous = context.get_discrete_state(self._input).value().copy()
+        try:
+            result = self._solver.solve(x0, refs, previous, warm_u, warm_x)
+        except Exception:  # noqa: BLE001 - a solver error must never stop the flight
+            return None, STATUS_EXCEPTION
+        if result.success and self._time_limit_s > 0 and result.solve_time_s > self._time_limit_s:
+            return result, STATUS_TIME_LIMIT
+        if not (result.success and np.isfinite(result.inputs).all()):
+            return result, result.status if result.status != STATUS_SUCCESS else STATUS_FAILED
+        return result, STATUS_SUCCESS
+
+    def _update(self, context: Context, state: DiscreteValues) -> EventStatus:
+        start = time.perf_counter()
+        x0 = self.get_input_port(0).Eval(context)
+        refs = self.get_input_port(1).Eval(context).reshape(self._horizon, NX)
+        counters = state.get_mutable_vector(self._counters).get_mutable_value()
+        result, status = self._solve(context, x0, refs, int(counters[_STEPS]))
+        counters[_STEPS] += 1
+        counters[_SOLVES] += status == STATUS_EXCEPTION or result is not None
+        if status == STATUS_SUCCESS:
+            self._accept(state, counters, result)
+        else:
+            self._fall_back(context, state, counters, result, status)
+        counters[_UPDATE_TIME] = elapsed = time.perf_counter() - start
+        self._step_times.append(elapsed)
+        return EventStatus.Succeeded()
+
+    def _accept(self, state: DiscreteValues, counters: np.ndarray, result: SolveResult) -> None:
+        state.get_mutable_vector(self._input).SetFromVector(result.inputs[0])
+        state.get_mutable_vector(self._plan_u).SetFromVector(result.inputs.ravel())
+        state.get_mutable_vector(self._plan_x).SetFromVector(result.states.ravel())
+        stats = [result.solve_time_s, STATUS_SUCCESS, result.cost, result.iterations]
+        state.get_mutable_vector(self._stats).SetFromVector(stats)
+        counters[_CONSECUTIVE] = 0
+        counters[_PLAN_VALID] = 1
+
+    def _fall_back(
+        self,
+        context: Context,
+        state: DiscreteValues,
+        counters: np.ndarray,
+        result: SolveResult | None,
+        status: int,
+    ) -> None:
+        counters[_FAILURES] += 1
+        counters[_CONSECUTIVE] += 1
+        k = int(counters[_CONSECUTIVE])
+        if self._counter(context, _PLAN_VALID) and k < self._horizon:
+            u = context.get_discrete_state(self._plan_u).value()[k * NU : (k + 1) * NU]
+        else:
+            u = self._hover
+        state.get_mutable_vector(self._input).SetFromVector(u)
+        if result is None:
+            stats = [0.0, status, np.nan, 0.0]
+        else:
+            stats = [result.solve_time_s, status, result.cost, result.iterations]
+        state.get_mutable_vector(self._stats).SetFromVector(stats)

@@ -1,0 +1,106 @@
+"""Metrics of a tilting-quadrotor run, computed from its log (see :mod:`.log_format`)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from tiltquad_drake.tilt.control.solvers import STATUS_SUCCESS
+
+
+def position_error(log: dict[str, np.ndarray]) -> np.ndarray:
+    """‖p − p_ref‖ (m) per sample."""
+    return np.linalg.norm(log["state"][:, 0:3] - log["reference"][:, 0:3], axis=1)
+
+
+def velocity_error(log: dict[str, np.ndarray]) -> np.ndarray:
+    """‖v − v_ref‖ (m/s) per sample."""
+    return np.linalg.norm(log["state"][:, 3:6] - log["reference"][:, 3:6], axis=1)
+
+
+def orientation_error(log: dict[str, np.ndarray]) -> np.ndarray:
+    """Rotation angle (rad) between attitude and reference attitude per sample (q ≡ −q)."""
+    q = log["state"][:, 6:10]
+    r = log["reference"][:, 6:10]
+    dot = np.abs(np.sum(q * r, axis=1)) / (np.linalg.norm(q, axis=1) * np.linalg.norm(r, axis=1))
+    return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+
+
+def angular_velocity_error(log: dict[str, np.ndarray]) -> np.ndarray:
+    """‖ω − ω_ref‖ (rad/s) per sample."""
+    return np.linalg.norm(log["state"][:, 10:13] - log["reference"][:, 10:13], axis=1)
+
+
+def percentiles_ms(seconds: np.ndarray) -> dict[str, float | None]:
+    """{median, p95, max} in ms of durations in seconds (None entries when empty)."""
+    if seconds.size == 0:
+        return {"median": None, "p95": None, "max": None}
+    ms = 1e3 * seconds
+    return {
+        "median": float(np.median(ms)),
+        "p95": float(np.percentile(ms, 95)),
+        "max": float(np.max(ms)),
+    }
+
+
+def _value_at(time: np.ndarray, values: np.ndarray, t: float) -> float | None:
+    """The sample at time ``t`` (nearest sample at or before it), None if not reached."""
+    if time.size == 0 or t > time[-1] + 1e-9:
+        return None
+    k = int(np.searchsorted(time, t + 1e-9) - 1)
+    return float(values[max(k, 0)])
+
+
+def tilt_metrics(
+    log: dict[str, np.ndarray],
+    *,
+    duration_s: float,
+    collision: dict[str, Any] | None,
+    solver_failures: int,
+    controller_step_s: np.ndarray,
+    wall_time_s: float,
+    failure: str | None = None,
+) -> dict[str, Any]:
+    """The metrics of ``metrics.json`` for a tilting-quadrotor run.
+
+    ``collision`` is None or {"time": s, "obstacle": name}; ``controller_step_s`` are the
+    measured wall times of the controller's discrete updates (s); ``failure`` is the message of
+    an exception that stopped the simulation, if any.
+    """
+    t = log["time"]
+    e_p = position_error(log)
+    e_q = orientation_error(log)
+    stats = log["solver_stats"]
+    solved = stats[:, 0] > 0  # samples where a solve ran (time > 0)
+    last_s = t >= t[-1] - 1.0 + 1e-9
+    after_1s = t >= 1.0
+    simulated = float(t[-1]) if t.size else 0.0
+    return {
+        # Ran the whole duration without touching the room (with stop_on_collision off, a
+        # run that flew through a wall reaches the end but is not completed).
+        "completed": collision is None and failure is None and simulated >= duration_s - 0.05,
+        "failure": failure,
+        "collision": collision is not None,
+        "collision_time": None if collision is None else collision["time"],
+        "collision_obstacle": None if collision is None else collision["obstacle"],
+        "simulated_time_s": simulated,
+        "min_clearance": float(np.min(log["safety"][:, 0])),
+        "min_tip_clearance": float(np.min(log["safety"][:, 2])),
+        "near_surface_fraction": float(np.mean(log["safety"][:, 1] > 0.5)),
+        "position_error_at_20s": _value_at(t, e_p, 20.0),
+        "position_error_final": float(e_p[-1]),
+        "position_error_max": float(np.max(e_p)),
+        "position_error_max_after_1s": float(np.max(e_p[after_1s])) if after_1s.any() else None,
+        "position_error_rms": float(np.sqrt(np.mean(e_p**2))),
+        "orientation_error_final": float(e_q[-1]),
+        "orientation_error_max": float(np.max(e_q)),
+        "body_force_final": np.mean(log["wrench_command"][last_s, 0:3], axis=0).tolist(),
+        "solve_time_ms": percentiles_ms(stats[solved, 0]),
+        "controller_step_ms": percentiles_ms(np.asarray(controller_step_s, float)),
+        "solver_failures": int(solver_failures),
+        "solver_nonsuccess_samples": int(np.sum(stats[:, 1] != STATUS_SUCCESS)),
+        "allocator_saturated_samples": int(np.sum(np.any(log["allocator_saturated"] > 0.5, 1))),
+        "wall_time_s": float(wall_time_s),
+        "real_time_factor": float(simulated / wall_time_s) if wall_time_s > 0 else None,
+    }

@@ -1,0 +1,83 @@
+"""Physical parameters of the tilting quadrotor.
+
+Values default to REFERENCE.md (the authors' published implementation). Dataclasses are mutable
+because ``pydrake.common.yaml.yaml_load_typed`` fills a default instance field by field; call
+:meth:`TiltQuadParams.validate` after changing fields (the scenario loader and every system do).
+"""
+
+import dataclasses
+from typing import Self
+
+import numpy as np
+
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.validation import require_length, require_nonnegative, require_positive
+
+
+@dataclasses.dataclass
+class TiltQuadParams:
+    """Rigid body, rotors and aerodynamics of the tilting quadrotor (SI units).
+
+    ``drag_coefficient`` c_m is 2.1792e-7 N·m/(rad/s)², the authors' code value. The report
+    prints 2.1792e-5, which with c_f = 1.65776e-5 gives a torque-to-thrust ratio
+    c_m/c_f = 1.3 m, three times the arm length and physically implausible for a propeller
+    (typical ratios are 0.01–0.02 m); 2.1792e-7 gives 0.013 m. The report's value is a typo.
+    """
+
+    mass_kg: float = 1.32
+    # Principal moments (Ixx, Iyy, Izz) and products (Ixy, Ixz, Iyz), body frame, kg·m².
+    inertia_diagonal_kg_m2: list[float] = dataclasses.field(
+        default_factory=lambda: [0.0154, 0.0154, 0.0263]
+    )
+    inertia_products_kg_m2: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    thrust_coefficient: float = 1.65776e-5  # c_f, N/(rad/s)²
+    drag_coefficient: float = 2.1792e-7  # c_m, N·m/(rad/s)²
+    arm_length_m: float = 0.45  # l
+    rotor_radius_m: float = 0.14  # ρ
+    gravity_m_s2: float = 9.81
+    ceiling_height_m: float = 4.0
+    ceiling_k1: float = 6.924
+    ceiling_k2_m: float = 0.03782
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> Self:
+        """Raise :class:`ConfigError` naming the first invalid field; return self."""
+        for name in (
+            "mass_kg",
+            "thrust_coefficient",
+            "arm_length_m",
+            "rotor_radius_m",
+            "gravity_m_s2",
+            "ceiling_height_m",
+            "ceiling_k1",
+        ):
+            require_positive(name, getattr(self, name))
+        require_nonnegative("drag_coefficient", self.drag_coefficient)
+        require_nonnegative("ceiling_k2_m", self.ceiling_k2_m)
+        require_length("inertia_diagonal_kg_m2", self.inertia_diagonal_kg_m2, 3)
+        require_length("inertia_products_kg_m2", self.inertia_products_kg_m2, 3)
+        eig = np.linalg.eigvalsh(self.inertia)
+        if eig.min() <= 0:
+            raise ConfigError(
+                "inertia_diagonal_kg_m2/inertia_products_kg_m2 must form a positive-definite "
+                f"inertia matrix, eigenvalues {eig}"
+            )
+        return self
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """The 3×3 body-frame inertia matrix J (kg·m²)."""
+        ixx, iyy, izz = self.inertia_diagonal_kg_m2
+        ixy, ixz, iyz = self.inertia_products_kg_m2
+        return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+
+    @property
+    def hover_thrust_n(self) -> float:
+        """Total thrust m·g needed to hover (N)."""
+        return self.mass_kg * self.gravity_m_s2
+
+    def hover_wrench(self) -> np.ndarray:
+        """Body wrench [f; τ] that hovers the vehicle level: f = [0, 0, m g], τ = 0 (eq. 14)."""
+        return np.array([0.0, 0.0, self.hover_thrust_n, 0.0, 0.0, 0.0])

@@ -1,0 +1,378 @@
+"""The indoor room of REFERENCE.md as data, with signed distances for clearance checks.
+
+One source of truth for the planner's clearance report, the collision monitor and the Meshcat
+scene. World frame ENU, metres, z up.
+
+Geometry (defaults, :meth:`Room.default`):
+
+- outer box [0, 10] × [0, 10] × [0, 4]. Its six faces are *boundaries* (``floor``, ``ceiling``,
+  ``west_wall`` x = 0, ``east_wall`` x = 10, ``south_wall`` y = 0, ``north_wall`` y = 10): the
+  clearance to a face is the distance to its plane measured inwards, negative once the point or
+  shape is outside the room. South wall, east wall and ceiling are drawn transparent.
+- interior walls, axis-aligned :class:`Box` records of **zero thickness** (thin rectangles from
+  z = 0.08 to 4): ``wall_1`` y = 3, x ∈ [0.06, 3]; ``wall_2`` x = 3, y ∈ [2, 3]; ``wall_3`` y = 7,
+  x ∈ [7, 9.94]; ``wall_4`` x = 7, y ∈ [7, 8]; the window wall at y = 5 as ``window_wall_west``
+  (x ∈ [0, 4]), ``window_wall_east`` (x ∈ [6, 10]), ``window_sill`` (x ∈ [4, 6], z ≤ 2) and
+  ``window_lintel`` (x ∈ [4, 6], z ≥ 3). The opening is x ∈ [4, 6], z ∈ [2, 3].
+- target [9, 9, 1].
+
+The drone's collision shape is a vertical cylinder of horizontal radius r and half-height h
+centred at p (default r = 0.28 m, h = 0.05 m, issue 3). Its clearance to a box is exact: the
+Minkowski sum of a box and a vertical cylinder is (rectangle ⊕ disc) × interval, whose signed
+distance separates into a horizontal part a = sdf_rect(p_xy) − r and a vertical part
+b = |p_z − c_z| − (half_z + h). For a zero-thickness vertical wall, clearance ≤ 0 exactly when the
+centre is within r of the wall plane inside its span: the reference code's "wall inflated by
+±0.28 m" test, except that the corners of the inflated region are rounded (the true cylinder)
+rather than square. Thin walls have no inside, so their distance is never negative; the
+boundaries are, outside the room.
+
+Everything works on arrays of points of shape (..., 3); one point costs about 20 µs.
+"""
+
+import dataclasses
+from typing import NamedTuple, Self
+
+import numpy as np
+
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.validation import require_length, require_nonnegative
+
+DRONE_RADIUS_M = 0.28
+"""Default horizontal radius of the drone's collision cylinder (the reference's wall inflation)."""
+DRONE_HALF_HEIGHT_M = 0.05
+"""Default half-height of the drone's collision cylinder."""
+NEAR_LATERAL_M = 0.5
+"""Near-surface flag: distance from the centre to a wall below which the drone is drawn red."""
+NEAR_VERTICAL_M = 0.25
+"""Near-surface flag: distance from the centre to floor or ceiling below which it is drawn red."""
+
+BOUNDARY_NAMES = ("floor", "ceiling", "west_wall", "east_wall", "south_wall", "north_wall")
+"""Names of the outer faces, in the order of the first six columns of :meth:`Room.distances`."""
+
+
+class ClearanceWarning(UserWarning):
+    """A path passes closer to an obstacle than the drone's radius."""
+
+
+class Clearance(NamedTuple):
+    """Clearance of one point or shape: distance (m, ≤ 0 is a collision) and obstacle name."""
+
+    distance_m: float
+    obstacle: str
+
+
+class PathClearance(NamedTuple):
+    """Clearance statistics of a path of N points.
+
+    ``distances_m`` (N,) and ``obstacle_indices`` (N,) give, for each point, the clearance and the
+    index of the nearest obstacle in :attr:`Room.obstacle_names`; ``index``, ``time_s`` (None
+    without times), ``min_distance_m`` and ``obstacle`` describe the worst point.
+    """
+
+    min_distance_m: float
+    index: int
+    time_s: float | None
+    obstacle: str
+    distances_m: np.ndarray
+    obstacle_indices: np.ndarray
+
+
+def _vec3(name: str, value: object) -> tuple[float, float, float]:
+    arr = require_length(name, value, 3)
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+@dataclasses.dataclass(frozen=True)
+class Box:
+    """An axis-aligned box [min_corner, max_corner] (m); a zero extent makes a thin wall.
+
+    ``kind`` is ``"floor"``, ``"ceiling"``, ``"outer_wall"`` or ``"wall"``; ``transparent`` asks
+    the viewer to draw it semi-transparent. A viewer should give zero extents a small visual
+    thickness; collision uses the exact (thin) geometry.
+    """
+
+    name: str
+    min_corner: tuple[float, float, float]
+    max_corner: tuple[float, float, float]
+    transparent: bool = False
+    kind: str = "wall"
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ConfigError("Box.name must be a non-empty string")
+        lo = _vec3(f"Box {self.name!r} min_corner", self.min_corner)
+        hi = _vec3(f"Box {self.name!r} max_corner", self.max_corner)
+        if any(a > b for a, b in zip(lo, hi, strict=True)):
+            raise ConfigError(f"Box {self.name!r}: min_corner {lo} must be <= max_corner {hi}")
+        if self.kind not in ("floor", "ceiling", "outer_wall", "wall"):
+            raise ConfigError(f"Box {self.name!r}: unknown kind {self.kind!r}")
+        object.__setattr__(self, "min_corner", lo)
+        object.__setattr__(self, "max_corner", hi)
+
+    @property
+    def center(self) -> np.ndarray:
+        """Centre (m)."""
+        return 0.5 * (np.asarray(self.min_corner) + np.asarray(self.max_corner))
+
+    @property
+    def size(self) -> np.ndarray:
+        """Extents along x, y, z (m); zero for the thin direction of a wall."""
+        return np.asarray(self.max_corner) - np.asarray(self.min_corner)
+
+
+def _default_walls() -> tuple[Box, ...]:
+    z0, z1 = 0.08, 4.0
+    return (
+        Box("wall_1", (0.06, 3.0, z0), (3.0, 3.0, z1)),
+        Box("wall_2", (3.0, 2.0, z0), (3.0, 3.0, z1)),
+        Box("wall_3", (7.0, 7.0, z0), (9.94, 7.0, z1)),
+        Box("wall_4", (7.0, 7.0, z0), (7.0, 8.0, z1)),
+        Box("window_wall_west", (0.0, 5.0, z0), (4.0, 5.0, z1)),
+        Box("window_wall_east", (6.0, 5.0, z0), (10.0, 5.0, z1)),
+        Box("window_sill", (4.0, 5.0, z0), (6.0, 5.0, 2.0)),
+        Box("window_lintel", (4.0, 5.0, 3.0), (6.0, 5.0, z1)),
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class Room:
+    """Outer box [0, size_m], interior ``walls``, a ``target_m`` and the ``window`` opening.
+
+    ``window`` is informational (the opening, not an obstacle). ``transparent_boundaries`` names
+    the outer faces drawn semi-transparent. Frozen: build a new Room to change the geometry.
+    """
+
+    size_m: tuple[float, float, float] = (10.0, 10.0, 4.0)
+    walls: tuple[Box, ...] = dataclasses.field(default_factory=_default_walls)
+    target_m: tuple[float, float, float] = (9.0, 9.0, 1.0)
+    window: Box | None = Box("window", (4.0, 5.0, 2.0), (6.0, 5.0, 3.0))
+    transparent_boundaries: tuple[str, ...] = ("south_wall", "east_wall", "ceiling")
+
+    def __post_init__(self) -> None:
+        size = _vec3("Room.size_m", self.size_m)
+        if min(size) <= 0:
+            raise ConfigError(f"Room.size_m must be > 0 on every axis, got {size}")
+        object.__setattr__(self, "size_m", size)
+        object.__setattr__(self, "target_m", _vec3("Room.target_m", self.target_m))
+        object.__setattr__(self, "walls", tuple(self.walls))
+        object.__setattr__(self, "transparent_boundaries", tuple(self.transparent_boundaries))
+        hi = np.asarray(size)
+        for box in self.walls:
+            if np.any(np.asarray(box.min_corner) < 0) or np.any(np.asarray(box.max_corner) > hi):
+                raise ConfigError(f"Room: wall {box.name!r} leaves the room [0, {size}]")
+        if not self.contains(self.target_m):
+            raise ConfigError(f"Room.target_m {self.target_m} must lie in [0, {size}]")
+        names = BOUNDARY_NAMES + tuple(b.name for b in self.walls)
+        if len(set(names)) != len(names):
+            raise ConfigError(f"Room: obstacle names must be unique, got {names}")
+        for name in self.transparent_boundaries:
+            if name not in BOUNDARY_NAMES:
+                raise ConfigError(
+                    f"Room.transparent_boundaries: {name!r} is not one of {list(BOUNDARY_NAMES)}"
+                )
+        lo = np.array([b.min_corner for b in self.walls], dtype=float).reshape(-1, 3)
+        up = np.array([b.max_corner for b in self.walls], dtype=float).reshape(-1, 3)
+        object.__setattr__(self, "_center", 0.5 * (lo + up))
+        object.__setattr__(self, "_half", 0.5 * (up - lo))
+        object.__setattr__(self, "_names", names)
+
+    @classmethod
+    def default(cls) -> Self:
+        """The room of REFERENCE.md."""
+        return cls()
+
+    # ---- data for viewers -------------------------------------------------------------------
+
+    @property
+    def bounds_min_m(self) -> np.ndarray:
+        """Lower corner of the outer box (m): the origin."""
+        return np.zeros(3)
+
+    @property
+    def bounds_max_m(self) -> np.ndarray:
+        """Upper corner of the outer box (m)."""
+        return np.asarray(self.size_m, dtype=float)
+
+    @property
+    def obstacle_names(self) -> tuple[str, ...]:
+        """Boundary faces (:data:`BOUNDARY_NAMES`) then interior walls, the column order used
+        by :meth:`distances`."""
+        return self._names
+
+    @property
+    def boundary_boxes(self) -> tuple[Box, ...]:
+        """The six outer faces as zero-thickness boxes, in :data:`BOUNDARY_NAMES` order."""
+        X, Y, Z = self.size_m
+        faces = (
+            ("floor", (0, 0, 0), (X, Y, 0), "floor"),
+            ("ceiling", (0, 0, Z), (X, Y, Z), "ceiling"),
+            ("west_wall", (0, 0, 0), (0, Y, Z), "outer_wall"),
+            ("east_wall", (X, 0, 0), (X, Y, Z), "outer_wall"),
+            ("south_wall", (0, 0, 0), (X, 0, Z), "outer_wall"),
+            ("north_wall", (0, Y, 0), (X, Y, Z), "outer_wall"),
+        )
+        return tuple(
+            Box(n, lo, hi, transparent=n in self.transparent_boundaries, kind=k)
+            for n, lo, hi, k in faces
+        )
+
+    @property
+    def boxes(self) -> tuple[Box, ...]:
+        """Everything a viewer draws: boundary faces then interior walls."""
+        return self.boundary_boxes + self.walls
+
+    # ---- distances --------------------------------------------------------------------------
+
+    def contains(self, points: np.ndarray | tuple[float, ...]) -> np.ndarray | bool:
+        """True where a point lies in the closed outer box."""
+        p = np.asarray(points, dtype=float)
+        inside = np.all((p >= 0.0) & (p <= self.bounds_max_m), axis=-1)
+        return bool(inside) if inside.ndim == 0 else inside
+
+    def distances(
+        self,
+        points: np.ndarray | tuple[float, ...],
+        radius_m: float = 0.0,
+        half_height_m: float = 0.0,
+    ) -> np.ndarray:
+        """Signed clearance of a vertical cylinder (r, h) centred at each point to every obstacle.
+
+        Shape (..., M), columns in :attr:`obstacle_names` order. r = h = 0 gives the point's
+        signed distance. ``radius_m`` and ``half_height_m`` may also be arrays, one value per
+        point, so several shapes are evaluated in one call. Boundary columns are the inward plane
+        distances (negative outside the room); wall columns the exact cylinder–box distance
+        (negative inside a thick box).
+        """
+        p = np.asarray(points, dtype=float)
+        if p.shape[-1:] != (3,):
+            raise ConfigError(f"points must have shape (..., 3), got {p.shape}")
+        # Scalars, or one radius / half-height per point (broadcast against points[..., 0]).
+        r = np.asarray(radius_m, dtype=float)
+        h = np.asarray(half_height_m, dtype=float)
+        x, y, z = p[..., 0], p[..., 1], p[..., 2]
+        X, Y, Z = self.size_m
+        bound = np.stack([z - h, Z - z - h, x - r, X - x - r, y - r, Y - y - r], axis=-1)
+        q = np.abs(p[..., None, :] - self._center) - self._half
+        qx, qy, qz = q[..., 0], q[..., 1], q[..., 2]
+        horiz = (
+            np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
+            + np.minimum(np.maximum(qx, qy), 0.0)
+            - r[..., None]
+        )
+        vert = qz - h[..., None]
+        walls = np.hypot(np.maximum(horiz, 0.0), np.maximum(vert, 0.0)) + np.minimum(
+            np.maximum(horiz, vert), 0.0
+        )
+        return np.concatenate([bound, walls], axis=-1)
+
+    def signed_distance(self, points: np.ndarray | tuple[float, ...]) -> np.ndarray:
+        """Signed distance (m) from each point to the nearest obstacle, shape (...).
+
+        Negative outside the room (or inside a thick obstacle); zero on a thin wall.
+        """
+        return self.distances(points).min(axis=-1)
+
+    def sphere_distance(
+        self, points: np.ndarray | tuple[float, ...], radius_m: float
+    ) -> np.ndarray:
+        """Signed distance (m) from a sphere of ``radius_m`` at each point: the point's minus r."""
+        return self.signed_distance(points) - require_nonnegative("radius_m", radius_m)
+
+    def cylinder_clearances(
+        self,
+        points: np.ndarray,
+        radius_m: float = DRONE_RADIUS_M,
+        half_height_m: float = DRONE_HALF_HEIGHT_M,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Clearance (m) of the drone cylinder at each point and the index of the nearest obstacle
+        in :attr:`obstacle_names`; both of shape (...)."""
+        d = self.distances(points, radius_m, half_height_m)
+        idx = np.argmin(d, axis=-1)
+        return np.take_along_axis(d, idx[..., None], axis=-1)[..., 0], idx
+
+    def cylinder_clearance(
+        self,
+        point: np.ndarray | tuple[float, float, float],
+        radius_m: float = DRONE_RADIUS_M,
+        half_height_m: float = DRONE_HALF_HEIGHT_M,
+    ) -> Clearance:
+        """Clearance of the drone cylinder at one point and the nearest obstacle's name.
+
+        A collision is ``distance_m <= 0``; leaving the room counts. With r = h = 0 this is the
+        point's signed distance.
+        """
+        d = self.distances(point, radius_m, half_height_m)
+        if d.ndim != 1:
+            raise ConfigError(f"cylinder_clearance takes one point of shape (3,), got {d.shape}")
+        i = int(np.argmin(d))
+        return Clearance(float(d[i]), self._names[i])
+
+    def in_collision(
+        self,
+        points: np.ndarray | tuple[float, ...],
+        radius_m: float = DRONE_RADIUS_M,
+        half_height_m: float = DRONE_HALF_HEIGHT_M,
+    ) -> np.ndarray | bool:
+        """True where the drone cylinder touches an obstacle or leaves the room (clearance <= 0)."""
+        hit = self.distances(points, radius_m, half_height_m).min(axis=-1) <= 0.0
+        return bool(hit) if hit.ndim == 0 else hit
+
+    def near_surface(
+        self,
+        points: np.ndarray | tuple[float, ...],
+        lateral_margin_m: float = NEAR_LATERAL_M,
+        vertical_margin_m: float = NEAR_VERTICAL_M,
+    ) -> np.ndarray | bool:
+        """The safety-colouring flag of REFERENCE.md, for the drone's centre.
+
+        True when the centre is closer (strictly) than ``vertical_margin_m`` to floor or
+        ceiling, or than ``lateral_margin_m`` to an outer or interior wall (Euclidean distance to
+        the wall's rectangle, so a window sill or lintel counts within the lateral margin above
+        or below it), or outside the room. The reference animation inflates walls by a square
+        box instead (and forgets the margin below the lintel); the difference is confined to
+        wall ends and edges.
+        """
+        near = near_surface_from_distances(
+            self.distances(points), lateral_margin_m, vertical_margin_m
+        )
+        return bool(near) if near.ndim == 0 else near
+
+    def path_clearance(
+        self,
+        points: np.ndarray,
+        times_s: np.ndarray | None = None,
+        radius_m: float = 0.0,
+        half_height_m: float = 0.0,
+    ) -> PathClearance:
+        """Clearance statistics of a path ``points`` (N × 3) for a cylinder (r, h); r = h = 0 for
+        the point itself. ``times_s`` (N,) labels the worst point with its time."""
+        p = np.asarray(points, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0:
+            raise ConfigError(f"path points must have shape (N, 3) with N >= 1, got {p.shape}")
+        dist, idx = self.cylinder_clearances(p, radius_m, half_height_m)
+        k = int(np.argmin(dist))
+        t = None
+        if times_s is not None:
+            times = np.asarray(times_s, dtype=float)
+            if times.shape != (p.shape[0],):
+                raise ConfigError(f"times_s must have shape ({p.shape[0]},), got {times.shape}")
+            t = float(times[k])
+        return PathClearance(float(dist[k]), k, t, self._names[int(idx[k])], dist, idx)
+
+
+def near_surface_from_distances(
+    point_distances: np.ndarray,
+    lateral_margin_m: float = NEAR_LATERAL_M,
+    vertical_margin_m: float = NEAR_VERTICAL_M,
+) -> np.ndarray:
+    """The near-surface flag from a point's :meth:`Room.distances` row(s), shape (..., M):
+    floor/ceiling (the first two columns) within the vertical margin, any wall within the
+    lateral one."""
+    d = np.asarray(point_distances)
+    return np.any(d[..., :2] < vertical_margin_m, axis=-1) | np.any(
+        d[..., 2:] < lateral_margin_m, axis=-1
+    )
+
+
+DEFAULT_ROOM = Room.default()
+"""The room of REFERENCE.md."""

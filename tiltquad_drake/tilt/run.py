@@ -1,0 +1,227 @@
+"""Simulate a scenario and write its outputs: what ``scripts/simulate.py`` calls.
+
+Outputs in the run folder (each written atomically):
+
+- ``log.npz``: every logged signal on the controller's time grid (:mod:`.log_format`); the same
+  scenario and seed give the same bytes.
+- ``timing.npz``: wall-clock measurements, kept apart from the log because they differ from
+  run to run: ``solve_time_s`` on the log's ``time`` grid (like ``solver_stats``, the solve
+  whose result was held up to that sample), and ``controller_step_s`` (the whole discrete
+  update) on its own grid ``update_time`` (one entry per update, at k·Ts).
+- ``metrics.json``: the figures of :func:`tiltquad_drake.tilt.metrics.tilt_metrics`.
+- PNG figures (:mod:`.plots`) and ``replay.html`` (Meshcat animation, one offline file).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import EventStatus
+
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
+from tiltquad_drake.core.log_format import pack_meta
+from tiltquad_drake.core.scenario import Scenario
+from tiltquad_drake.tilt.diagram import TiltDiagram, build_tilt_diagram
+from tiltquad_drake.tilt.dynamics import hover_state
+from tiltquad_drake.tilt.metrics import tilt_metrics
+from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
+from tiltquad_drake.tilt.systems.safety import CLEARANCE
+
+
+@dataclasses.dataclass
+class RunResult:
+    """What a run produced: the log (incl. ``time``), its metadata, metrics and output files."""
+
+    log: dict[str, np.ndarray]
+    meta: dict[str, Any]
+    metrics: dict[str, Any]
+    files: list[Path]
+
+
+def initial_state(scenario: Scenario, room: Room = DEFAULT_ROOM) -> np.ndarray:
+    """The 13-state the run starts from: at rest, level, at the initial position."""
+    tilt = scenario.tilt
+    p0 = tilt.initial_position_m or tilt.planner.waypoints_m[0]
+    x0 = hover_state(np.asarray(p0, float))
+    s = tilt.safety
+    clearance = room.cylinder_clearance(x0[0:3], s.collision_radius_m, s.collision_half_height_m)
+    if clearance.distance_m <= 0:
+        raise ConfigError(
+            f"tilt.initial_position_m {list(p0)} is in collision with {clearance.obstacle} "
+            f"(clearance {clearance.distance_m:.3f} m); start inside the free space of the room"
+        )
+    return x0
+
+
+def simulate_tilt(
+    scenario: Scenario,
+    *,
+    duration_s: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    room: Room = DEFAULT_ROOM,
+    **build_options: Any,
+) -> tuple[TiltDiagram, dict[str, np.ndarray], dict[str, Any]]:
+    """Simulate a tilting-quadrotor scenario; return the diagram, the log and run facts.
+
+    The first contact of the collision cylinder with the room is recorded; the run stops there
+    (cleanly) when ``safety.stop_on_collision`` is set, else flies on through the obstacle.
+    An exception inside the simulation (integrator failure, non-finite signal) also stops the
+    run without raising; its message is the ``failure`` fact.
+    Facts: collision, failure, solver failures, step times, wall time.
+    """
+    tilt = scenario.tilt
+    duration = scenario.simulation_duration if duration_s is None else duration_s
+    if not duration > 0:
+        raise ConfigError(f"duration must be > 0 s, got {duration}")
+    x0 = initial_state(scenario, room)
+    built = build_tilt_diagram(tilt, seed=scenario.random_seed, room=room, **build_options)
+    simulator = Simulator(built.diagram)
+    integrator = simulator.get_mutable_integrator()
+    integrator.set_target_accuracy(tilt.integrator_accuracy)
+    root = simulator.get_mutable_context()
+    built.plant.set_initial_state(root, x0)
+
+    collision: dict[str, Any] | None = None
+    next_report = [0.0]
+    safety_port = built.safety.GetOutputPort("safety")
+
+    def monitor(context: Any) -> EventStatus:
+        nonlocal collision
+        t = context.get_time()
+        if progress is not None and t >= next_report[0]:
+            progress(t)
+            next_report[0] = t + 0.25
+        clearance = safety_port.Eval(built.safety.GetMyContextFromRoot(context))[CLEARANCE]
+        if clearance <= 0.0 and collision is None:  # the first contact is recorded either way
+            p = built.plant.GetOutputPort("state").Eval(built.plant.GetMyContextFromRoot(context))
+            collision = {"time": float(t), "obstacle": built.safety.obstacle_at(p[0:3])}
+            if tilt.safety.stop_on_collision:
+                return EventStatus.ReachedTermination(built.safety, f"collision at t = {t:.3f} s")
+        return EventStatus.Succeeded()
+
+    simulator.set_monitor(monitor)
+    # A full garbage collection over pydrake's ~10⁵ tracked objects stalls a control step by
+    # ~30 ms; nothing built so far is garbage, so move it out of the collector's reach.
+    gc.collect()
+    gc.freeze()
+    start = time.perf_counter()
+    failure = None
+    try:
+        simulator.Initialize()
+        simulator.AdvanceTo(duration)
+    except (RuntimeError, ValueError, ArithmeticError) as exc:
+        # An integrator failure or a non-finite signal caught by a system's input check: the
+        # run stops here, but what was logged so far is kept and the reason reported.
+        failure = f"{type(exc).__name__} at t = {root.get_time():.3f} s: {exc}".splitlines()[0]
+    finally:
+        gc.unfreeze()
+    wall = time.perf_counter() - start
+    if progress is not None:
+        progress(root.get_time())
+
+    log = _collect_log(built, root)
+    facts = {
+        "collision": collision,
+        "failure": failure,
+        "wall_time_s": wall,
+        "solver_failures": _controller_value(built, root, "failure_count", 0),
+        "controller_step_s": np.asarray(
+            _controller_value(built, root, "step_times", np.zeros(0)), float
+        ),
+    }
+    return built, log, facts
+
+
+def _controller_value(built: TiltDiagram, root: Any, method: str, default: Any) -> Any:
+    getter = getattr(built.controller, method, None)
+    if getter is None:
+        return default
+    return getter(built.controller.GetMyContextFromRoot(root))
+
+
+def _collect_log(built: TiltDiagram, root: Any) -> dict[str, np.ndarray]:
+    log: dict[str, np.ndarray] = {}
+    for name, logger in built.loggers.items():
+        data = logger.FindLog(root)
+        log["time"] = data.sample_times().copy()
+        log[name] = data.data().T.copy()
+    if "solver_stats" not in log:  # open loop: no solver
+        log["solver_stats"] = np.zeros((log["time"].size, 4))
+    return log
+
+
+def run_tilt(
+    scenario: Scenario,
+    out_dir: Path,
+    *,
+    duration_s: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    figures: bool = True,
+    replay: bool = True,
+    meshcat: Any = None,
+    **build_options: Any,
+) -> RunResult:
+    """Simulate ``scenario`` and write log, timing, metrics, figures and replay into ``out_dir``."""
+    tilt = scenario.tilt
+    duration = scenario.simulation_duration if duration_s is None else duration_s
+    built, log, facts = simulate_tilt(
+        scenario, duration_s=duration, progress=progress, meshcat=meshcat, **build_options
+    )
+    solve_time = log["solver_stats"][:, 0].copy()
+    log["solver_stats"][:, 0] = 0.0  # wall clock: kept in timing.npz so the log is reproducible
+    meta = {
+        "name": scenario.name,
+        "kind": "tilt",
+        "seed": scenario.random_seed,
+        "solver": "open_loop" if tilt.open_loop else tilt.nmpc.solver,
+        "duration_s": duration,
+        "waypoints": [list(map(float, w)) for w in tilt.planner.waypoints_m],
+        "target": list(map(float, DEFAULT_ROOM.target_m)),
+        "arm_length_m": tilt.vehicle.arm_length_m,
+        "rotor_radius_m": tilt.vehicle.rotor_radius_m,
+        "collision": facts["collision"],
+        "failure": facts["failure"],
+        # A wall-clock time limit makes fallbacks depend on machine load.
+        "reproducible": tilt.nmpc.time_limit_s == 0,
+    }
+    metrics = tilt_metrics(
+        {**log, "solver_stats": np.column_stack([solve_time, log["solver_stats"][:, 1:]])},
+        duration_s=duration,
+        collision=facts["collision"],
+        solver_failures=facts["solver_failures"],
+        controller_step_s=facts["controller_step_s"],
+        wall_time_s=facts["wall_time_s"],
+        failure=facts["failure"],
+    )
+    out_dir = Path(out_dir)
+    files = [out_dir / "log.npz", out_dir / "timing.npz", out_dir / "metrics.json"]
+    write_npz_atomic(files[0], {**log, "meta": pack_meta(meta)})
+    steps = facts["controller_step_s"]
+    write_npz_atomic(
+        files[1],
+        {
+            "time": log["time"],
+            "solve_time_s": solve_time,
+            "update_time": np.arange(steps.size) * tilt.nmpc.sample_period_s,
+            "controller_step_s": steps,
+        },
+    )
+    write_json_atomic(files[2], metrics)
+    if figures:
+        from tiltquad_drake.tilt.plots import plot_tilt_run
+
+        files += plot_tilt_run(log, scenario.name, out_dir)
+    if replay:
+        from tiltquad_drake.tilt.scene.animation import publish_run
+
+        publish_run(meshcat, log, meta, html_path=out_dir / "replay.html")
+        files.append(out_dir / "replay.html")
+    return RunResult(log, meta, metrics, files)

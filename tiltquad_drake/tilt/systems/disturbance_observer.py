@@ -1,0 +1,110 @@
+"""ForceDisturbanceObserver: estimates an unknown constant force and cancels it (offset-free).
+
+The report's NMPC has no integral action, so a steady unmodelled force (wind, a wrong mass,
+a wrong thrust constant) leaves a steady error; the robustness campaign shows a 10 % c_f or
+20 % mass error is enough to hit the window sill or the ceiling. The tilting quadrotor is
+fully actuated, so an estimated world-frame force d̂ can be cancelled directly by the body
+force: the allocator receives f − R(q)ᵀ d̂, and the NMPC's nominal model is right again.
+"""
+
+import dataclasses
+from typing import Self
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+from tiltquad_drake.core.quaternion import rotation_matrix
+from tiltquad_drake.core.validation import require_in_range, require_positive
+from tiltquad_drake.tilt.params import TiltQuadParams
+
+_D, _COMP, _X_PREV, _READY = slice(0, 3), slice(3, 6), slice(6, 19), 19
+
+
+@dataclasses.dataclass
+class ObserverConfig:
+    """Settings of the force-disturbance observer (off by default: the report has none)."""
+
+    enabled: bool = False
+    # Fraction of the measured force innovation absorbed per step, in (0, 1]: 0.1 at 40 Hz is
+    # a time constant of about 0.24 s.
+    gain: float = 0.1
+    # Largest estimate per axis (N): a bound against a runaway estimate after a collision.
+    max_force_n: float = 20.0
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> Self:
+        require_in_range("gain", self.gain, 1e-6, 1.0)
+        require_positive("max_force_n", self.max_force_n)
+        return self
+
+
+class ForceDisturbanceObserver(LeafSystem):
+    """Velocity-innovation estimate of a world-frame force, cancelled in the body wrench.
+
+    .. pydrake_system::
+
+        name: ForceDisturbanceObserver
+        input_ports:
+        - state
+        - wrench
+        output_ports:
+        - wrench
+        - estimate
+
+    - ``state`` (13): the (measured) plant state.
+    - ``wrench`` in (6): the controller's body wrench f (N), τ (N·m).
+    - ``wrench`` out (6): [f − R(q_k)ᵀ d̂_k, τ], the cancellation held between updates.
+    - ``estimate`` (3): d̂ (N, world frame).
+
+    Every ``period_s`` (the controller period, same instants as the NMPC, so the ``wrench``
+    input read there is the command applied over the interval that just ended), the velocity
+    measured now is compared with the nominal model's prediction from the last sample,
+    v̂ = v_{k−1} + Ts (R(q_{k−1}) f_applied / m − g + d̂/m), and d̂ += gain · m (v − v̂)/Ts,
+    clipped to ±``max_force_n``. A constant force is then estimated exactly in the limit.
+    Rotation within one 25 ms step is neglected in the prediction. A non-finite state skips
+    the update. Note that the ground and ceiling effects are unmodelled forces too: the
+    observer cancels them as well.
+    """
+
+    def __init__(self, config: ObserverConfig, params: TiltQuadParams, period_s: float) -> None:
+        super().__init__()
+        self._config = config.validate()
+        self._mass = params.mass_kg
+        self._gravity = np.array([0.0, 0.0, -params.gravity_m_s2])
+        self._period = require_positive("period_s", period_s)
+        self._state = self.DeclareVectorInputPort("state", 13)
+        self._wrench = self.DeclareVectorInputPort("wrench", 6)
+        self._xd = self.DeclareDiscreteState(20)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareVectorOutputPort("wrench", 6, self._calc_wrench)
+        self.DeclareVectorOutputPort(
+            "estimate", 3, self._calc_estimate, prerequisites_of_calc={self.xd_ticket()}
+        )
+
+    def _update(self, context: Context, discrete: DiscreteValues) -> None:
+        x = np.asarray(self._state.Eval(context), float)
+        s = context.get_discrete_state(self._xd).CopyToVector()
+        if not np.all(np.isfinite(x)):
+            return
+        if s[_READY]:
+            x_prev = s[_X_PREV]
+            applied = np.asarray(self._wrench.Eval(context), float)[0:3] - s[_COMP]
+            accel = rotation_matrix(x_prev[6:10]) @ applied / self._mass + self._gravity
+            predicted_v = x_prev[3:6] + self._period * (accel + s[_D] / self._mass)
+            innovation = self._mass * (x[3:6] - predicted_v) / self._period
+            limit = self._config.max_force_n
+            s[_D] = np.clip(s[_D] + self._config.gain * innovation, -limit, limit)
+        s[_COMP] = rotation_matrix(x[6:10]).T @ s[_D]
+        s[_X_PREV] = x
+        s[_READY] = 1.0
+        discrete.get_mutable_vector(self._xd).SetFromVector(s)
+
+    def _calc_wrench(self, context: Context, output: BasicVector) -> None:
+        w = np.array(self._wrench.Eval(context), float)
+        w[0:3] -= context.get_discrete_state(self._xd).value()[_COMP]
+        output.SetFromVector(w)
+
+    def _calc_estimate(self, context: Context, output: BasicVector) -> None:
+        output.SetFromVector(context.get_discrete_state(self._xd).value()[_D])

@@ -1,0 +1,419 @@
+"""WaypointPlanner: the reference trajectory of the report's section 1.3 (REFERENCE.md recipe).
+
+Recipe (defaults = the authors' code), per axis:
+
+1. not-a-knot cubic spline through the waypoints at their times (MATLAB ``spline``;
+   ``scipy.interpolate.CubicSpline(bc_type="not-a-knot")``), sampled on
+   ``linspace(t_0, t_last, n_s)`` with n_s = round((t_last − t_0)/Ts) = 800;
+2. n_h = round(hold/Ts) = 200 more samples holding the last one: 1000 samples in all;
+3. on samples [a, b] = [781, 840] (1-based) only, ``passes`` = 4 passes of a centred moving
+   average of ``window`` = 15 samples (the signal padded at both ends by repeating its first and
+   last sample), each pass reading the previous pass's output, blended with the pass's input by
+   w_i = (i − a)/ramp for i ≤ a + ramp, (b − i)/ramp for i ≥ b − ramp, 1 between (ramp = 10):
+   samples a and b keep weight 0, so only a+1 … b−1 can change;
+4. velocity = central differences with spacing Ts (``numpy.gradient`` = MATLAB ``gradient``:
+   one-sided at the ends), identity quaternion, zero angular rate.
+
+**Timing grid (decision).** Sample k (0-based) is the reference at time t_k = t_0 + k·Ts, as the
+reference code's velocity (differences divided by Ts) assumes. The spline samples of step 1 are
+spaced (t_last − t_0)/(n_s − 1) = 20/799 s in spline time, so on this grid the spline part runs
+799/800 as long: waypoint i is reached at t_0 + (t_i − t_0)·(n_s − 1)/n_s (the last at 19.975 s,
+not 20 s), and the hold starts at sample 800 = 20.0 s. This is the only choice in which positions
+and velocities agree (placing samples at their spline times would make every velocity 0.125 %
+too large), and it reproduces REFERENCE.md's facts on the 1000-sample grid exactly: lowest point
+0.0448 m at sample 130 = 3.250 s, highest 3.809 m at 14.075 s (14.09 s in spline time), crossing
+y = 5 at z = 2.093 m. Between samples the reference is linear in time (exact at multiples of Ts,
+where the controller samples it); before t_0 it holds the first sample, after the end the last.
+
+**Clearance of the report's path** (:attr:`WaypointPlanner.clearance`, measured on the samples):
+the point passes 4.5 cm above the floor (3.25 s), 7.6 cm from the window sill's top edge (8.55 s;
+9.3 cm above it where it crosses y = 5 at 8.60 s) and 19 cm below the ceiling (14.075 s). The
+drone's cylinder (r 0.28 m, h 0.05 m) does not fit: it cuts the sill by 9.2 cm at 8.35 s (the
+centre is 1.96 m high, 19 cm before the wall plane) and the floor by 5 mm at 3.25 s, so the
+planner warns (:class:`~tiltquad_drake.tilt.room.ClearanceWarning`).
+"""
+
+import dataclasses
+import operator
+import warnings
+from typing import NamedTuple, Self
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from scipy.interpolate import CubicSpline
+
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.validation import require_finite, require_nonnegative, require_positive
+from tiltquad_drake.tilt.dynamics import STATE_SIZE
+from tiltquad_drake.tilt.room import (
+    DEFAULT_ROOM,
+    DRONE_HALF_HEIGHT_M,
+    DRONE_RADIUS_M,
+    ClearanceWarning,
+    PathClearance,
+    Room,
+)
+
+
+def _default_waypoints() -> list[list[float]]:
+    return [
+        [2.0, 2.0, 1.5],
+        [4.3, 2.5, 0.35],
+        [5.0, 6.0, 2.8],
+        [6.5, 8.5, 3.75],
+        [9.0, 9.0, 1.0],
+    ]
+
+
+def _require_int(name: str, value: object, minimum: int) -> int:
+    try:
+        if isinstance(value, bool):
+            raise TypeError
+        number = operator.index(value)
+    except TypeError:
+        raise ConfigError(f"{name} must be an integer, got {value!r}") from None
+    if number < minimum:
+        raise ConfigError(f"{name} must be >= {minimum}, got {number}")
+    return number
+
+
+@dataclasses.dataclass
+class PlannerParams:
+    """Waypoints and the reference recipe (SI units; sample indices 1-based as in MATLAB).
+
+    Fields: ``waypoints_m`` (list of [x, y, z], world, m), ``waypoint_times_s`` (strictly
+    increasing, s), ``hold_duration_s`` (hold at the last waypoint, s), ``sample_period_s`` (Ts,
+    s), ``filter_window`` (odd number of samples), ``filter_passes`` (0 disables smoothing),
+    ``filter_range_1based`` ([first, last] samples smoothed, inclusive), ``blend_ramp_samples``,
+    ``horizon`` (N references on ``reference_horizon``), and the drone's collision cylinder
+    (``drone_radius_m``, ``drone_half_height_m``) used by the clearance report.
+    """
+
+    waypoints_m: list[list[float]] = dataclasses.field(default_factory=_default_waypoints)
+    waypoint_times_s: list[float] = dataclasses.field(
+        default_factory=lambda: [0.0, 5.0, 10.0, 15.0, 20.0]
+    )
+    hold_duration_s: float = 5.0
+    sample_period_s: float = 0.025
+    filter_window: int = 15
+    filter_passes: int = 4
+    filter_range_1based: list[int] = dataclasses.field(default_factory=lambda: [781, 840])
+    blend_ramp_samples: int = 10
+    horizon: int = 5
+    drone_radius_m: float = DRONE_RADIUS_M
+    drone_half_height_m: float = DRONE_HALF_HEIGHT_M
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    @property
+    def spline_sample_count(self) -> int:
+        """n_s = round((t_last − t_0)/Ts): samples of the spline part (800 by default)."""
+        t = self.waypoint_times_s
+        return int(round((t[-1] - t[0]) / self.sample_period_s))
+
+    @property
+    def hold_sample_count(self) -> int:
+        """n_h = round(hold/Ts): held samples after the spline (200 by default)."""
+        return int(round(self.hold_duration_s / self.sample_period_s))
+
+    @property
+    def sample_count(self) -> int:
+        """n_s + n_h: length of the reference table (1000 by default)."""
+        return self.spline_sample_count + self.hold_sample_count
+
+    def validate(self, room: Room | None = None) -> Self:
+        """Raise :class:`ConfigError` naming the first invalid field; return self.
+
+        Waypoints must lie inside ``room``'s outer box (the default room if None).
+        """
+        room = DEFAULT_ROOM if room is None else room
+        try:
+            wps = np.asarray(self.waypoints_m, dtype=float)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"waypoints_m must be a list of [x, y, z], got {self.waypoints_m!r}"
+            ) from None
+        if wps.ndim != 2 or wps.shape[1] != 3 or wps.shape[0] < 2:
+            raise ConfigError(
+                f"waypoints_m must be a list of at least 2 [x, y, z] points, got shape {wps.shape}"
+            )
+        require_finite("waypoints_m", wps)
+        lo, hi = room.bounds_min_m, room.bounds_max_m
+        for i, wp in enumerate(wps):
+            if np.any(wp < lo) or np.any(wp > hi):
+                raise ConfigError(
+                    f"waypoints_m[{i}] = {wp.tolist()} is outside the room: "
+                    f"allowed x in [{lo[0]}, {hi[0]}], y in [{lo[1]}, {hi[1]}], "
+                    f"z in [{lo[2]}, {hi[2]}] m"
+                )
+        times = np.asarray(self.waypoint_times_s, dtype=float)
+        if times.shape != (wps.shape[0],):
+            raise ConfigError(
+                f"waypoint_times_s must have one time per waypoint ({wps.shape[0]}), "
+                f"got shape {times.shape}"
+            )
+        require_finite("waypoint_times_s", times)
+        if np.any(np.diff(times) <= 0):
+            raise ConfigError(f"waypoint_times_s must be strictly increasing, got {times.tolist()}")
+        require_positive("sample_period_s", self.sample_period_s)
+        require_nonnegative("hold_duration_s", self.hold_duration_s)
+        if self.spline_sample_count < 2:
+            raise ConfigError(
+                "waypoint_times_s must span at least 2 sample periods, got "
+                f"{times[-1] - times[0]} s with sample_period_s = {self.sample_period_s}"
+            )
+        window = _require_int("filter_window", self.filter_window, 1)
+        if window % 2 == 0:
+            raise ConfigError(f"filter_window must be odd, got {window}")
+        _require_int("filter_passes", self.filter_passes, 0)
+        _require_int("blend_ramp_samples", self.blend_ramp_samples, 1)
+        _require_int("horizon", self.horizon, 1)
+        rng = self.filter_range_1based
+        if len(rng) != 2:
+            raise ConfigError(f"filter_range_1based must be [first, last], got {rng!r}")
+        first = _require_int("filter_range_1based[0]", rng[0], 1)
+        last = _require_int("filter_range_1based[1]", rng[1], first)
+        if last > self.sample_count:
+            raise ConfigError(
+                f"filter_range_1based {[first, last]} must lie in [1, {self.sample_count}] "
+                "(the number of reference samples)"
+            )
+        require_positive("drone_radius_m", self.drone_radius_m)
+        require_positive("drone_half_height_m", self.drone_half_height_m)
+        return self
+
+
+def smooth_stop(
+    positions: np.ndarray, window: int, passes: int, first: int, last: int, ramp: int
+) -> np.ndarray:
+    """The reference's weighted moving average over samples ``first``…``last`` (1-based).
+
+    ``positions`` (n × d) is padded at both ends by repeating its first and last sample; each pass
+    averages the previous pass's output over a centred ``window`` and blends it in with the
+    weights of the module docstring. Returns a new array; samples outside the range are copied
+    unchanged.
+    """
+    half = window // 2
+    ext = np.concatenate(
+        [np.repeat(positions[:1], half, 0), positions, positions[-1:].repeat(half, 0)]
+    )
+    i = np.arange(first, last + 1)
+    w = np.where(
+        i <= first + ramp, (i - first) / ramp, np.where(i >= last - ramp, (last - i) / ramp, 1.0)
+    )
+    w = w[:, None]
+    idx = i - 1 + half  # 1-based sample i -> row of ext
+    for _ in range(passes):
+        prev = ext.copy()
+        windows = np.lib.stride_tricks.sliding_window_view(prev, window, axis=0)
+        means = windows[idx - half].mean(axis=-1)
+        ext[idx] = w * means + (1.0 - w) * prev[idx]
+    return ext[half : ext.shape[0] - half].copy()
+
+
+class PlannerClearance(NamedTuple):
+    """Minimum clearance of the reference path: of its point and of the drone's cylinder."""
+
+    point: PathClearance
+    cylinder: PathClearance
+
+
+class WaypointPlanner(LeafSystem):
+    """Reference trajectory of the report's section 1.3 (see the module docstring for the recipe
+    and the timing grid).
+
+    .. pydrake_system::
+
+        name: WaypointPlanner
+        output_ports:
+        - reference
+        - reference_horizon
+
+    - ``reference`` (13): the reference state at the context time: position (m), velocity (m/s),
+      identity quaternion [1, 0, 0, 0], zero angular rate (rad/s); layout of
+      :mod:`tiltquad_drake.tilt.dynamics`.
+    - ``reference_horizon`` (13·N): the references at t + Ts, …, t + N·Ts stacked in that order.
+
+    The outputs depend on time only. :meth:`reference_at` gives the same values without a context.
+    Construction warns (:class:`~tiltquad_drake.tilt.room.ClearanceWarning`) when the path passes
+    closer
+    to an obstacle than the drone's radius.
+    """
+
+    def __init__(self, params: PlannerParams | None = None, room: Room | None = None) -> None:
+        super().__init__()
+        self._params = params = PlannerParams() if params is None else params
+        self._room = room = DEFAULT_ROOM if room is None else room
+        params.validate(room)
+        Ts = float(params.sample_period_s)
+        times = np.asarray(params.waypoint_times_s, dtype=float)
+        self._t0 = float(times[0])
+        self._Ts = Ts
+        self._N = int(params.horizon)
+        self._spline = CubicSpline(
+            times, np.asarray(params.waypoints_m, float), bc_type="not-a-knot"
+        )
+
+        n_s, n_h = params.spline_sample_count, params.hold_sample_count
+        spline_part = self._spline(np.linspace(times[0], times[-1], n_s))
+        raw = np.concatenate([spline_part, np.repeat(spline_part[-1:], n_h, axis=0)])
+        first, last = (int(v) for v in params.filter_range_1based)
+        pos = smooth_stop(
+            raw,
+            int(params.filter_window),
+            int(params.filter_passes),
+            first,
+            last,
+            int(params.blend_ramp_samples),
+        )
+        vel = np.gradient(pos, Ts, axis=0)
+        table = np.zeros((pos.shape[0], STATE_SIZE))
+        table[:, 0:3] = pos
+        table[:, 3:6] = vel
+        table[:, 6] = 1.0
+        self._raw = raw
+        self._table = table
+        self._acc = np.gradient(vel, Ts, axis=0)
+        self._times = self._t0 + Ts * np.arange(pos.shape[0])
+        for arr in (self._raw, self._table, self._acc, self._times):
+            arr.flags.writeable = False
+        self._offsets = np.arange(1, self._N + 1, dtype=float)
+
+        self._clearance = PlannerClearance(
+            room.path_clearance(pos, self._times),
+            room.path_clearance(
+                pos, self._times, params.drone_radius_m, params.drone_half_height_m
+            ),
+        )
+        close = self.close_passes()
+        if close:
+            listing = "; ".join(f"{n} {d:.3f} m at t = {t:.3f} s" for n, d, t in close)
+            cyl = self._clearance.cylinder
+            warnings.warn(
+                ClearanceWarning(
+                    f"WaypointPlanner: the reference path passes closer than the drone radius "
+                    f"{params.drone_radius_m} m to: {listing}. Drone cylinder (r = "
+                    f"{params.drone_radius_m} m, h = {params.drone_half_height_m} m) clearance "
+                    f"{cyl.min_distance_m:.3f} m at t = {cyl.time_s:.3f} s ({cyl.obstacle})."
+                ),
+                stacklevel=2,
+            )
+
+        self.DeclareVectorOutputPort(
+            "reference", STATE_SIZE, self._calc_reference, {self.time_ticket()}
+        )
+        self.DeclareVectorOutputPort(
+            "reference_horizon",
+            STATE_SIZE * self._N,
+            self._calc_horizon,
+            {self.time_ticket()},
+        )
+
+    # ---- pure interface ---------------------------------------------------------------------
+
+    @property
+    def params(self) -> PlannerParams:
+        """The parameters (treat as read-only)."""
+        return self._params
+
+    @property
+    def room(self) -> Room:
+        """The room the clearance report refers to."""
+        return self._room
+
+    @property
+    def sample_period_s(self) -> float:
+        """Ts (s)."""
+        return self._Ts
+
+    @property
+    def horizon(self) -> int:
+        """N, the number of references on ``reference_horizon``."""
+        return self._N
+
+    @property
+    def times_s(self) -> np.ndarray:
+        """Sample times t_0 + k·Ts (s), shape (n,)."""
+        return self._times
+
+    @property
+    def end_time_s(self) -> float:
+        """Time of the last sample (s): 24.975 by default."""
+        return float(self._times[-1])
+
+    @property
+    def states(self) -> np.ndarray:
+        """The reference table, one 13-state per sample, shape (n, 13)."""
+        return self._table
+
+    @property
+    def positions_m(self) -> np.ndarray:
+        """Smoothed reference positions (m), shape (n, 3)."""
+        return self._table[:, 0:3]
+
+    @property
+    def velocities_m_s(self) -> np.ndarray:
+        """Reference velocities (m/s), central differences of the positions, shape (n, 3)."""
+        return self._table[:, 3:6]
+
+    @property
+    def accelerations_m_s2(self) -> np.ndarray:
+        """Central differences of the velocities (m/s²), shape (n, 3); not on a port."""
+        return self._acc
+
+    @property
+    def raw_positions_m(self) -> np.ndarray:
+        """Positions before the smoothing of the stop (spline + hold), shape (n, 3)."""
+        return self._raw
+
+    @property
+    def spline(self) -> CubicSpline:
+        """The not-a-knot spline in its own time variable (waypoint i at waypoint_times_s[i])."""
+        return self._spline
+
+    @property
+    def clearance(self) -> PlannerClearance:
+        """Minimum clearance of the sampled path to the room: of the point and of the drone's
+        cylinder, each with the time and obstacle where it happens."""
+        return self._clearance
+
+    def close_passes(self, threshold_m: float | None = None) -> list[tuple[str, float, float]]:
+        """(obstacle, min point distance m, time s) for each obstacle the path passes closer
+        than ``threshold_m`` (default: the drone radius), nearest first."""
+        limit = self._params.drone_radius_m if threshold_m is None else float(threshold_m)
+        d = self._room.distances(self.positions_m)
+        k = np.argmin(d, axis=0)
+        dmin = d[k, np.arange(d.shape[1])]
+        out = [
+            (name, float(dmin[j]), float(self._times[k[j]]))
+            for j, name in enumerate(self._room.obstacle_names)
+            if dmin[j] < limit
+        ]
+        return sorted(out, key=lambda item: item[1])
+
+    def reference_at(self, times: float | np.ndarray) -> np.ndarray:
+        """Reference states at ``times`` (s): shape (len, 13) for an array, (13,) for a scalar."""
+        t = np.asarray(times, dtype=float)
+        out = self._lookup((t.reshape(-1) - self._t0) / self._Ts)
+        return out[0] if t.ndim == 0 else out
+
+    def _lookup(self, u: np.ndarray) -> np.ndarray:
+        """Linear interpolation of the table at fractional sample indices ``u``."""
+        n = self._table.shape[0]
+        nearest = np.rint(u)
+        u = np.where(np.abs(u - nearest) < 1e-9, nearest, u)  # exact samples at k·Ts
+        u = np.clip(u, 0.0, n - 1.0)
+        k = np.minimum(np.floor(u).astype(np.intp), n - 2)
+        frac = (u - k)[:, None]
+        return self._table[k] * (1.0 - frac) + self._table[k + 1] * frac
+
+    # ---- Calc methods -----------------------------------------------------------------------
+
+    def _calc_reference(self, context: Context, output: BasicVector) -> None:
+        u = np.array([(context.get_time() - self._t0) / self._Ts])
+        output.SetFromVector(self._lookup(u)[0])
+
+    def _calc_horizon(self, context: Context, output: BasicVector) -> None:
+        u = (context.get_time() - self._t0) / self._Ts + self._offsets
+        output.SetFromVector(self._lookup(u).reshape(-1))

@@ -1,0 +1,99 @@
+"""StateNoise: additive, reproducible measurement noise on the state the controller sees."""
+
+import dataclasses
+from typing import Self
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+from tiltquad_drake.core.random_sequence import NormalSequence
+from tiltquad_drake.core.validation import require_nonnegative, require_positive
+
+_NOISE_STREAM = 1  # independent of the wind's stream 0 under the same seed
+
+
+@dataclasses.dataclass
+class SensorNoiseConfig:
+    """Standard deviations of the measurement noise per state group (0 = exact)."""
+
+    position_sigma_m: float = 0.0
+    velocity_sigma_m_s: float = 0.0
+    attitude_sigma_rad: float = 0.0
+    angular_velocity_sigma_rad_s: float = 0.0
+    period_s: float = 0.025
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> Self:
+        for field in dataclasses.fields(self):
+            if field.name != "period_s":
+                require_nonnegative(field.name, getattr(self, field.name))
+        require_positive("period_s", self.period_s)
+        return self
+
+    @property
+    def enabled(self) -> bool:
+        """True when any standard deviation is positive."""
+        return any(
+            getattr(self, f.name) > 0 for f in dataclasses.fields(self) if f.name != "period_s"
+        )
+
+
+class StateNoise(LeafSystem):
+    """Adds seeded piecewise-constant Gaussian noise to a 13-state, as a sensor would.
+
+    .. pydrake_system::
+
+        name: StateNoise
+        input_ports:
+        - state
+        output_ports:
+        - measured_state
+
+    Position and velocity get additive noise (m, m/s); the attitude is rotated by a small random
+    rotation vector of the given σ per axis (rad), q ← q ⊗ exp(δθ/2), and renormalised, so the
+    measured quaternion stays a unit quaternion; the body rate gets additive noise (rad/s). A
+    new sample is drawn every ``period_s`` (the controller period) from ``(seed, k)`` alone, so
+    runs are reproducible bit for bit and independent of the wind drawn with the same seed.
+    """
+
+    def __init__(self, config: SensorNoiseConfig, seed: int) -> None:
+        super().__init__()
+        self._config = config.validate()
+        c = config
+        self._sigma = np.repeat(
+            [
+                c.position_sigma_m,
+                c.velocity_sigma_m_s,
+                c.attitude_sigma_rad,
+                c.angular_velocity_sigma_rad_s,
+            ],
+            3,
+        )
+        self._normals = NormalSequence(seed, 12, stream=_NOISE_STREAM)
+        self._period = c.period_s
+        self._state = self.DeclareVectorInputPort("state", 13)
+        self._xd = self.DeclareDiscreteState(12)
+        self.DeclareInitializationDiscreteUpdateEvent(self._draw)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._draw)
+        self.DeclareVectorOutputPort("measured_state", 13, self._calc_measured)
+
+    def _draw(self, context: Context, discrete_state: DiscreteValues) -> None:
+        k = max(int(np.floor(context.get_time() / self._period + 1e-9)), 0)
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(self._sigma * self._normals[k])
+
+    def _calc_measured(self, context: Context, output: BasicVector) -> None:
+        x = np.array(self._state.Eval(context))
+        n = context.get_discrete_state(self._xd).value()
+        x[0:6] += n[0:6]
+        half = 0.5 * n[6:9]
+        angle = np.linalg.norm(half)
+        if angle > 0:
+            w, v = np.cos(angle), np.sin(angle) * half / angle
+            qw, qv = x[6], x[7:10]
+            x[6] = qw * w - qv @ v
+            x[7:10] = qw * v + w * qv + np.cross(qv, v)
+            x[6:10] /= np.linalg.norm(x[6:10])
+        x[10:13] += n[9:12]
+        output.SetFromVector(x)
