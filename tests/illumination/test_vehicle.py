@@ -18,7 +18,7 @@ from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.scenario_file import load_illumination_file
 from tiltquad_drake.illumination.systems.vehicle import GroundVehicle
 
-DIAGRAMS = pathlib.Path(__file__).resolve().parents[1] / "diagrams"
+DIAGRAMS = pathlib.Path(__file__).resolve().parents[2] / "diagrams"
 
 
 def outputs(vehicle, t):

@@ -23,7 +23,7 @@ from tiltquad_drake.tilt.systems.disturbance_observer import (
 from tiltquad_drake.tilt.systems.plant import TiltQuadrotorPlant
 
 TS = 0.025
-DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 
 
 def _hover_with_observer(force_n, gain=0.1, duration_s=3.0):

@@ -34,7 +34,7 @@ from tiltquad_drake.viz.replay import main, play_illumination_live
 
 msgpack = pytest.importorskip("msgpack", reason="msgpack decodes Meshcat's messages")
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 P = "/illumination"
 PARTS = [
     "ground", "road/surface", "road/dashes", "vehicle/body", "vehicle/cabin", "drone/body",
@@ -192,7 +192,13 @@ def test_incomplete_illumination_log_is_refused(run, tmp_path, capsys) -> None:
 
 def test_replay_html_in_chromium(run, tmp_path) -> None:
     """The run's replay.html in headless Chromium: no console errors, the scene, not blank."""
-    from test_replay_browser import ANIMATION_JS, ARGS, ARTIFACTS, CHROMIUM, SCENE_PATHS_JS
+    from tests.viz.test_replay_browser import (
+        ANIMATION_JS,
+        ARGS,
+        ARTIFACTS,
+        CHROMIUM,
+        SCENE_PATHS_JS,
+    )
 
     if shutil.which(CHROMIUM) is None:
         pytest.skip(f"Chromium not found at {CHROMIUM} (apt-get install chromium)")

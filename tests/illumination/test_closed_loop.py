@@ -17,7 +17,7 @@ from tiltquad_drake.illumination.run import run_illumination
 from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.scenario_file import load_illumination_file
 
-DIAGRAMS = pathlib.Path(__file__).resolve().parents[1] / "diagrams"
+DIAGRAMS = pathlib.Path(__file__).resolve().parents[2] / "diagrams"
 FILES = {"exact": "constrained", "paper": "paper_bounds", "none": "unconstrained"}
 REQUIRED_KEYS = {
     "u1_settling_time", "u4_settling_time", "control_effort", "max_height", "height_bound",

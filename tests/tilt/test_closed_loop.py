@@ -15,7 +15,7 @@ from tiltquad_drake.core.scenario import Scenario, load_scenario
 from tiltquad_drake.tilt import metrics
 from tiltquad_drake.tilt.run import run_tilt, simulate_tilt
 
-DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 
 
 def _scenario(name: str, **nmpc: object) -> Scenario:

@@ -15,7 +15,7 @@ from tiltquad_drake.tilt.scene.synthetic_log import synthetic_tilt_log, write_sy
 from tiltquad_drake.viz.recording import make_meshcat
 from tiltquad_drake.viz.replay import main, play_live
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "replay.py"
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "replay.py"
 
 
 def test_missing_and_foreign_logs_exit_2(tmp_path, capsys) -> None:

@@ -30,7 +30,7 @@ from tiltquad_drake.campaign.results import columns, table
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.scenario import load_scenario
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 DIAGRAMS = REPO / "diagrams"
 
 TINY = """

@@ -22,7 +22,7 @@ from tiltquad_drake.tilt.scene.synthetic_log import synthetic_tilt_log
 from tiltquad_drake.viz.recording import make_meshcat
 
 CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
-ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
+ARTIFACTS = Path(__file__).resolve().parents[2] / "test-artifacts"
 ARGS = [
     "--no-sandbox",  # Chromium refuses to run as root without it
     "--headless",

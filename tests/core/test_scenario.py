@@ -9,7 +9,7 @@ import pytest
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.scenario import load_scenario, parse_scenario
 
-DIAGRAMS = Path(__file__).resolve().parent.parent / "diagrams"
+DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 
 MINIMAL = "name: t\ntilt: {}\n"
 

@@ -29,8 +29,8 @@ from tiltquad_drake.tilt.control.solvers import STATUS_FAILED, STATUS_FALLBACK
 from tiltquad_drake.tilt.run import initial_state, run_tilt
 from tiltquad_drake.tilt.systems.plant import TiltQuadrotorPlant
 
-REPO = Path(__file__).resolve().parent.parent
-HELPERS = Path(__file__).resolve().parent / "helpers"
+REPO = Path(__file__).resolve().parents[2]
+HELPERS = Path(__file__).resolve().parents[1] / "helpers"
 T = "name: t\ntilt:\n"  # a tilt scenario; the cases add indented lines
 IL = "name: t\nillumination:\n"
 
