@@ -32,8 +32,9 @@ import numpy as np  # noqa: E402
 from tiltquad_drake.illumination.control.linear_model import ModelCache  # noqa: E402
 from tiltquad_drake.illumination.control.mpc import TIMING_FIELDS, make_qp  # noqa: E402
 from tiltquad_drake.illumination.diagram import build_illumination_diagram  # noqa: E402
-from tiltquad_drake.illumination.run import collect_log, make_simulator  # noqa: E402
-from tiltquad_drake.illumination.scenario_file import load_illumination_file  # noqa: E402
+from tiltquad_drake.core.simulation import make_simulator  # noqa: E402
+from tiltquad_drake.illumination.run import collect_log  # noqa: E402
+from tiltquad_drake.vehicles import load_scenario  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 FILES = {"exact": "constrained", "paper": "paper_bounds", "none": "unconstrained"}
@@ -59,7 +60,7 @@ def replay(config, recorded) -> dict:
             sol = qp.solve(*args[:-1], guess)
             iters.append(sol.iterations)
             times.append(sol.wall_time_s)
-            sols.append(sol.du)
+            sols.append(sol.z)
         out[label] = {
             "iterations_median": float(np.median(iters)),
             "iterations_max": int(np.max(iters)),
@@ -81,7 +82,7 @@ def accuracy(config, recorded) -> dict:
         if not (ref.success and sol.success):
             unsolved += 1
             continue
-        errors.append(np.abs(ref.du[:4] - sol.du[:4]))
+        errors.append(np.abs(ref.z[:4] - sol.z[:4]))
     errors = np.array(errors)
     return {
         "median": [float(v) for v in np.median(errors, axis=0)],
@@ -95,22 +96,23 @@ def _copy_args(args: tuple) -> tuple:
 
 
 def bench_mode(mode: str, duration_s: float | None) -> dict:
-    spec = load_illumination_file(ROOT / "diagrams" / f"illumination_{FILES[mode]}.yaml")
-    duration = duration_s or spec.duration_s
+    scenario = load_scenario(ROOT / "diagrams" / f"illumination_{FILES[mode]}.yaml")
+    spec = scenario.illumination
+    duration = duration_s or scenario.simulation_duration
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the paper mode's undefined-θ0 warning
-        systems = build_illumination_diagram(spec.config)
+        systems = build_illumination_diagram(spec)
     recorded = []
     systems.mpc.set_qp_observer(
         lambda args, sol: recorded.append(
             tuple(np.copy(a) if a is not None else None for a in args)
         )
     )
-    simulator = make_simulator(systems, spec.config)
+    simulator = make_simulator(systems.diagram, spec.default_simulator())
     start = time.perf_counter()
     simulator.AdvanceTo(duration)
     wall = time.perf_counter() - start
-    log = collect_log(systems, simulator, spec.config)
+    log = collect_log(systems, simulator.get_context(), spec)
     timing = log["timing"][1:]
     iters = log["solver_stats"][1:, 1]
     return {
@@ -121,8 +123,8 @@ def bench_mode(mode: str, duration_s: float | None) -> dict:
         "qp_iterations": {"median": float(np.median(iters)), "max": int(iters.max())},
         "closed_loop_wall_s": round(wall, 3),
         "real_time_factor": round(duration / wall, 2),
-        "warm_vs_cold_replay": replay(spec.config, recorded),
-        "first_input_error_vs_eps_1e-9": accuracy(spec.config, recorded)
+        "warm_vs_cold_replay": replay(spec, recorded),
+        "first_input_error_vs_eps_1e-9": accuracy(spec, recorded)
         if mode == "exact"
         else None,
     }
@@ -136,10 +138,10 @@ def model_build_ms(config) -> float:
 
 
 def python_heap_peak_mb(duration_s: float) -> float:
-    spec = load_illumination_file(ROOT / "diagrams" / "illumination_constrained.yaml")
+    spec = load_scenario(ROOT / "diagrams" / "illumination_constrained.yaml").illumination
     tracemalloc.start()
-    systems = build_illumination_diagram(spec.config)
-    make_simulator(systems, spec.config).AdvanceTo(duration_s)
+    systems = build_illumination_diagram(spec)
+    make_simulator(systems.diagram, spec.default_simulator()).AdvanceTo(duration_s)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     return round(peak / 2**20, 2)
@@ -152,7 +154,7 @@ def main() -> None:
     args = parser.parse_args()
     load_start = os.getloadavg()[0]
     modes = {mode: bench_mode(mode, args.duration) for mode in args.modes}
-    spec = load_illumination_file(ROOT / "diagrams" / "illumination_constrained.yaml")
+    spec = load_scenario(ROOT / "diagrams" / "illumination_constrained.yaml").illumination
     result = {
         "machine": {
             "cpus": os.cpu_count(),
@@ -161,12 +163,12 @@ def main() -> None:
         },
         "drake": importlib.metadata.version("drake"),
         "horizon": {
-            "P": spec.config.mpc.prediction_horizon,
-            "M": spec.config.mpc.control_horizon,
-            "Ts_s": spec.config.mpc.period_s,
+            "P": spec.mpc.prediction_horizon,
+            "M": spec.mpc.control_horizon,
+            "Ts_s": spec.mpc.period_s,
         },
         "modes": modes,
-        "model_build_ms_each": model_build_ms(spec.config),
+        "model_build_ms_each": model_build_ms(spec),
         "python_heap_peak_mb_5s_exact_run": python_heap_peak_mb(5.0),
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "target_qp_median_ms": 0.5,

@@ -40,7 +40,7 @@ def run_one(solver: str, duration: float) -> dict:
     """Simulate the nominal scenario with ``solver`` in this process; return its figures."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     sys.path.insert(0, str(REPO))
-    from tiltquad_drake.core.scenario import load_scenario
+    from tiltquad_drake.vehicles import load_scenario
     from tiltquad_drake.tilt import metrics
     from tiltquad_drake.tilt.run import simulate_tilt
 

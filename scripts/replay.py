@@ -1,19 +1,10 @@
-#!/usr/bin/env python3
-"""Replay a saved run in Meshcat without re-simulating, or export its replay.html again.
+"""Replay a saved log.npz in Meshcat, or export its replay.html: `tiltquad replay`.
 
-python scripts/replay.py out/nominal/log.npz                 # live, real speed (URL printed)
-python scripts/replay.py out/nominal/log.npz --speed 4       # four times faster
-python scripts/replay.py out/nominal/log.npz --html out/nominal/replay.html
+python scripts/replay.py out/tilt_nominal/log.npz              # live, real speed (URL printed)
+python scripts/replay.py out/tilt_nominal/log.npz --speed 4    # four times faster
+python scripts/replay.py out/tilt_nominal/log.npz --html out/tilt_nominal/replay.html
 """
 
-from __future__ import annotations
+from tiltquad_drake.core.cli import run_command
 
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from tiltquad_drake.viz.replay import main  # noqa: E402
-
-if __name__ == "__main__":
-    sys.exit(main())
+raise SystemExit(run_command("replay", prog="replay.py"))

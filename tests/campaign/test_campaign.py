@@ -28,7 +28,7 @@ from tiltquad_drake.campaign import (
 from tiltquad_drake.campaign.execute import local_cluster
 from tiltquad_drake.campaign.results import columns, table
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.scenario import load_scenario
+from tiltquad_drake.vehicles import load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 DIAGRAMS = REPO / "diagrams"

@@ -23,9 +23,10 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import write_npz_atomic
-from tiltquad_drake.core.log_format import TILT_SIGNALS, load_log, pack_meta
-from tiltquad_drake.core.scenario import parse_scenario
-from tiltquad_drake.tilt.control.solvers import STATUS_FAILED, STATUS_FALLBACK
+from tiltquad_drake.core.log_format import load_log, pack_meta
+from tiltquad_drake.tilt.contract import LOG_SIGNALS as TILT_SIGNALS
+from tiltquad_drake.vehicles import parse_scenario
+from tiltquad_drake.tilt.control.interface import STATUS_FAILED, STATUS_FALLBACK
 from tiltquad_drake.tilt.run import initial_state, run_tilt
 from tiltquad_drake.tilt.systems.plant import TiltQuadrotorPlant
 
@@ -220,8 +221,10 @@ def test_bad_scenario_gives_one_clear_error(case):
 
 
 def test_exponent_floats_are_numbers():
-    s = parse_scenario(T + "  integrator_accuracy: 1e-7\n  vehicle: {thrust_coefficient: 2e-5}\n")
-    assert s.tilt.integrator_accuracy == 1e-7 and s.tilt.vehicle.thrust_coefficient == 2e-5
+    s = parse_scenario(
+        "simulator: {accuracy: 1e-7}\n" + T + "  vehicle: {thrust_coefficient: 2e-5}\n"
+    )
+    assert s.simulator.accuracy == 1e-7 and s.tilt.vehicle.thrust_coefficient == 2e-5
 
 
 def test_zero_quaternion_initial_state():
@@ -306,12 +309,12 @@ def test_replay_cli_rejects_truncated_and_foreign_logs(tmp_path):
         (truncated, "not a readable .npz archive"),
         (foreign, "needs 'time' and 'meta'"),
         (text, "not a readable .npz archive"),
-        (illum, "is a 'illumination' log, not 'tilt'"),
+        (illum, "unreadable 'illumination' log: missing signal 'state'"),
         (tmp_path / "missing.npz", "does not exist"),
     ]
     for path, message in cases:
         with pytest.raises(ConfigError, match=message) as info:
-            load_log(path) if path is not illum else _replay_load(path)
+            load_log(path)
         assert_raised_here(info)
     done = [_cli("replay.py", str(p), "--html", str(tmp_path / "r.html")) for p, _ in cases[:2]]
     for (_, message), result in zip(cases[:2], done, strict=True):
@@ -321,12 +324,6 @@ def test_replay_cli_rejects_truncated_and_foreign_logs(tmp_path):
 
     for path, _ in cases[2:]:
         assert main([str(path), "--html", str(tmp_path / "r.html")]) == 2
-
-
-def _replay_load(path: Path):
-    from tiltquad_drake.viz.replay import load_tilt_log
-
-    return load_tilt_log(path)
 
 
 # -- fault injection at run time ---------------------------------------------------------

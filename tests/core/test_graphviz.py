@@ -2,10 +2,10 @@
 
 import pytest
 
-from tiltquad_drake.core.graphviz import DIAGRAM_DIR, DIAGRAMS, render
+from tiltquad_drake.core.graphviz import DIAGRAM_DIR, diagram_names, render
 
 
-@pytest.mark.parametrize("name", sorted(DIAGRAMS))
+@pytest.mark.parametrize("name", sorted(diagram_names()))
 def test_stored_rendering_matches_builder(name):
     stored = DIAGRAM_DIR / f"{name}.dot"
     assert stored.is_file(), f"run scripts/render_diagrams.py to create {stored.name}"

@@ -10,7 +10,8 @@ import pytest
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import atomic_open, write_json_atomic, write_npz_atomic
-from tiltquad_drake.core.log_format import TILT_SIGNALS, load_log, pack_meta
+from tiltquad_drake.core.log_format import load_log, pack_meta
+from tiltquad_drake.tilt.contract import LOG_SIGNALS as TILT_SIGNALS
 
 
 def _tilt_log(n: int = 5) -> dict[str, np.ndarray]:

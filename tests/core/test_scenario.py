@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.scenario import load_scenario, parse_scenario
+from tiltquad_drake.vehicles import load_scenario, parse_scenario
 
 DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 

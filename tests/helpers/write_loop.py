@@ -13,7 +13,8 @@ import sys
 import numpy as np
 
 from tiltquad_drake.core.io import write_npz_atomic
-from tiltquad_drake.core.log_format import TILT_SIGNALS, pack_meta
+from tiltquad_drake.core.log_format import pack_meta
+from tiltquad_drake.tilt.contract import LOG_SIGNALS as TILT_SIGNALS
 
 
 def main() -> None:

@@ -15,7 +15,7 @@ import pytest
 from tiltquad_drake.illumination.control.constraints import IlluminationBoundWarning
 from tiltquad_drake.illumination.run import run_illumination
 from tiltquad_drake.illumination.scenario import IlluminationScenario
-from tiltquad_drake.illumination.scenario_file import load_illumination_file
+from tiltquad_drake.vehicles import Scenario, load_scenario
 
 DIAGRAMS = pathlib.Path(__file__).resolve().parents[2] / "diagrams"
 FILES = {"exact": "constrained", "paper": "paper_bounds", "none": "unconstrained"}
@@ -33,14 +33,13 @@ def runs(tmp_path_factory):
     """Each mode's scenario file, 5 s, written to a temporary folder (figures for one only)."""
     out = {}
     for mode, stem in FILES.items():
-        spec = load_illumination_file(DIAGRAMS / f"illumination_{stem}.yaml")
+        scenario = load_scenario(DIAGRAMS / f"illumination_{stem}.yaml")
         folder = tmp_path_factory.mktemp(mode)
         with pytest.warns(IlluminationBoundWarning) if mode == "paper" else nullcontext():
-            metrics = run_illumination(
-                spec.config, name=spec.name, seed=spec.seed, duration_s=SHORT_S,
-                out_dir=folder, quiet=True, figures=(mode == "exact"),
-            )  # fmt: skip
-        out[mode] = (metrics, folder, spec.config)
+            result = run_illumination(
+                scenario, folder, duration_s=SHORT_S, figures=(mode == "exact")
+            )
+        out[mode] = (result.metrics, folder, scenario.illumination)
     return out
 
 
@@ -99,8 +98,8 @@ def test_paper_bounds_never_bind_so_paper_flies_like_none(runs):
 def test_runs_are_reproducible_bit_for_bit(tmp_path):
     config = IlluminationScenario()
     for i in range(2):
-        run_illumination(config, name="r", seed=0, duration_s=1.5, out_dir=tmp_path / str(i),
-                         quiet=True, figures=False, replay=False)  # fmt: skip
+        scenario = Scenario(name="r", illumination=config)
+        run_illumination(scenario, tmp_path / str(i), duration_s=1.5, figures=False, replay=False)
     # Wall-clock solve times live in timing.npz, so the log itself is byte-identical.
     assert (tmp_path / "0" / "log.npz").read_bytes() == (tmp_path / "1" / "log.npz").read_bytes()
     with np.load(tmp_path / "0" / "timing.npz") as timing:
@@ -110,8 +109,8 @@ def test_runs_are_reproducible_bit_for_bit(tmp_path):
 def test_ground_contact_stops_the_run(tmp_path):
     config = IlluminationScenario()
     config.initial_state = [0, 0, 0, 0, 0.3, -6.0, 0, 0, 0, 0, 0, 0]
-    metrics = run_illumination(config, name="crash", seed=0, duration_s=3.0, out_dir=tmp_path,
-                               quiet=True, figures=False)  # fmt: skip
+    scenario = Scenario(name="crash", illumination=config)
+    metrics = run_illumination(scenario, tmp_path, duration_s=3.0, figures=False).metrics
     assert not metrics["completed"] and "ground" in metrics["failure"]
     assert metrics["simulated_time_s"] < 0.2
 

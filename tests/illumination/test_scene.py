@@ -22,15 +22,17 @@ from pydrake.math import RigidTransform, RollPitchYaw
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.log_format import load_log
 from tiltquad_drake.illumination.diagram import build_illumination_diagram
-from tiltquad_drake.illumination.run import make_simulator, run_illumination
-from tiltquad_drake.illumination.scenario_file import load_illumination_file
+from tiltquad_drake.core.simulation import make_simulator
+from tiltquad_drake.illumination.run import run_illumination
+from tiltquad_drake.vehicles import load_scenario
 from tiltquad_drake.illumination.scene.animation import (
     add_illumination_scene,
     publish_illumination_run,
 )
 from tiltquad_drake.illumination.scene.parts import beam_length_m, spot_scale
 from tiltquad_drake.viz.recording import make_meshcat
-from tiltquad_drake.viz.replay import main, play_illumination_live
+from tiltquad_drake.illumination.scene.replay import play_live
+from tiltquad_drake.viz.replay import main
 
 msgpack = pytest.importorskip("msgpack", reason="msgpack decodes Meshcat's messages")
 
@@ -45,14 +47,11 @@ PARTS = [
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     """A 2 s unconstrained run written with its replay.html; (folder, signals, meta, config)."""
-    spec = load_illumination_file(ROOT / "diagrams" / "illumination_unconstrained.yaml")
+    scenario = load_scenario(ROOT / "diagrams" / "illumination_unconstrained.yaml")
     folder = tmp_path_factory.mktemp("illum")
-    run_illumination(
-        spec.config, name="short", seed=0, duration_s=2.0, out_dir=folder, quiet=True,
-        figures=False,
-    )  # fmt: skip
+    run_illumination(scenario, folder, duration_s=2.0, figures=False)
     signals, meta = load_log(folder / "log.npz")
-    return folder, signals, meta, spec.config
+    return folder, signals, meta, scenario.illumination
 
 
 def _animation(html: str) -> dict[str, dict[str, dict[int, object]]]:
@@ -145,7 +144,7 @@ def test_live_view_poses_the_scene(run) -> None:
         views.append(add_illumination_scene(builder, systems, meshcat, min_illuminance_lx=250.0))
 
     systems = build_illumination_diagram(config, decorate=decorate)
-    simulator = make_simulator(systems, config)
+    simulator = make_simulator(systems.diagram, config.default_simulator())
     simulator.AdvanceTo(0.4)
     root = simulator.get_context()
     x = systems.plant.get_output_port(0).Eval(systems.plant.GetMyContextFromRoot(root))
@@ -173,7 +172,7 @@ def test_replay_script_exports_illumination_html(run, tmp_path) -> None:
     def sleep(s: float) -> None:
         now[0] += s
 
-    shown = play_illumination_live(
+    shown = play_live(
         make_meshcat(), signals, meta, speed=2.0, fps=5.0, clock=lambda: now[0], sleep=sleep
     )
     assert shown == 21 and now[0] == pytest.approx(1.0)  # 2 s at 2x, 5 frames per wall s

@@ -15,7 +15,7 @@ from tiltquad_drake.illumination.road import (
     extrapolate_constant_turn,
 )
 from tiltquad_drake.illumination.scenario import IlluminationScenario
-from tiltquad_drake.illumination.scenario_file import load_illumination_file
+from tiltquad_drake.vehicles import load_scenario
 from tiltquad_drake.illumination.systems.vehicle import GroundVehicle
 
 DIAGRAMS = pathlib.Path(__file__).resolve().parents[2] / "diagrams"
@@ -85,21 +85,22 @@ def test_road_validation(road, match):
 
 @pytest.mark.parametrize("stem", ["constrained", "paper_bounds", "unconstrained", "curved"])
 def test_scenario_files_load(stem):
-    spec = load_illumination_file(DIAGRAMS / f"illumination_{stem}.yaml")
-    assert spec.name == f"illumination_{stem}" and spec.seed == 0 and spec.duration_s > 0
-    assert spec.config.mpc.mode == {"paper_bounds": "paper", "unconstrained": "none"}.get(
+    spec = load_scenario(DIAGRAMS / f"illumination_{stem}.yaml", kind="illumination")
+    assert spec.name == f"illumination_{stem}" and spec.random_seed == 0
+    assert spec.simulation_duration > 0
+    assert spec.illumination.mpc.mode == {"paper_bounds": "paper", "unconstrained": "none"}.get(
         stem, "exact"
     )
 
 
 def test_three_comparison_files_differ_only_in_mode():
     specs = [
-        load_illumination_file(DIAGRAMS / f"illumination_{s}.yaml")
+        load_scenario(DIAGRAMS / f"illumination_{s}.yaml").illumination
         for s in ("constrained", "paper_bounds", "unconstrained")
     ]
     for spec in specs:
-        spec.config.mpc.mode = "exact"
-    assert specs[0].config == specs[1].config == specs[2].config
+        spec.mpc.mode = "exact"
+    assert specs[0] == specs[1] == specs[2]
 
 
 def write(tmp_path, body):
@@ -111,7 +112,7 @@ def write(tmp_path, body):
 def test_unknown_field_is_a_config_error(tmp_path):
     path = write(tmp_path, "name: x\nillumination:\n  lamp: {beam_deg: 6}\n")
     with pytest.raises(ConfigError, match="beam_deg"):
-        load_illumination_file(path)
+        load_scenario(path)
 
 
 def test_contradictory_illuminance_names_the_fields(tmp_path):
@@ -119,7 +120,7 @@ def test_contradictory_illuminance_names_the_fields(tmp_path):
     with pytest.raises(
         ConfigError, match="task.min_illuminance_lx.*lamp.intensity_cd.*follow_height"
     ):
-        load_illumination_file(path)
+        load_scenario(path)
 
 
 def test_infeasible_cruise_and_bad_start_are_config_errors():

@@ -11,7 +11,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.scenario import load_scenario
+from tiltquad_drake.vehicles import load_scenario
 from tiltquad_drake.tilt import metrics
 from tiltquad_drake.tilt.dynamics import hover_state
 from tiltquad_drake.tilt.params import TiltQuadParams

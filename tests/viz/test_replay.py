@@ -13,7 +13,8 @@ from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.log_format import pack_meta
 from tiltquad_drake.tilt.scene.synthetic_log import synthetic_tilt_log, write_synthetic_log
 from tiltquad_drake.viz.recording import make_meshcat
-from tiltquad_drake.viz.replay import main, play_live
+from tiltquad_drake.tilt.scene.replay import play_live
+from tiltquad_drake.viz.replay import main
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "replay.py"
 
@@ -28,7 +29,7 @@ def test_missing_and_foreign_logs_exit_2(tmp_path, capsys) -> None:
     np.savez(tmp_path / "illum.npz", time=np.arange(3.0), meta=meta)
     assert main([str(tmp_path / "illum.npz"), "--html", str(tmp_path / "x.html")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "not 'tilt'" in err
+    assert err.count("\n") == 1 and "'illumination' log" in err and "missing signal 'state'" in err
     log = write_synthetic_log(tmp_path / "log.npz")
     assert main([log, "--speed", "0"]) == 2
 

@@ -12,18 +12,18 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from tiltquad_drake.campaign.results import ERROR_COLUMNS, PARAMETERS  # noqa: E402
-from tiltquad_drake.core.io import save_figure_atomic, write_text_atomic  # noqa: E402
-
-MISMATCH = {"mass_scale": "mass scale", "inertia_scale": "inertia scale", "cf_scale": "c_f scale"}
-ERROR_COLUMNS_ALL = {k: v for cols in ERROR_COLUMNS.values() for k, v in cols.items()}
-SCATTER_Y = {"tilt": "position_error_max_m", "illumination": "position_error_final_m"}
+from tiltquad_drake.core.io import write_text_atomic
+from tiltquad_drake.core.plotting import (
+    LEGEND_FONTSIZE,
+    axis_label,
+    figure_grid,
+    save_figures,
+    scenario_title,
+)
+from tiltquad_drake.vehicles import vehicle  # noqa: E402
 
 
 def write_report(
@@ -37,21 +37,21 @@ def write_report(
 ) -> list[Path]:
     """Write the figures and ``report.md`` into ``out_dir``; return the files written."""
     out = Path(out_dir)
-    kind = summary["kind"]
+    columns = vehicle(summary["kind"]).campaign_columns
+    errors = dict(columns.errors)
     ok = [r for r in rows if r["status"] == "ok"]
     figures = [
-        _histograms(ok, kind, out / "hist_errors.png", title),
+        _histograms(ok, errors, out / "hist_errors.png", title),
         _solve_times(ok, out / "hist_solve_time.png", title),
     ]
-    varying = [p for p in PARAMETERS[kind] if _numeric_varies(ok, p)]
-    if kind == "tilt":
-        mismatch = [p for p in MISMATCH if p in varying]
-        figures.append(
-            _scatter(ok, mismatch, SCATTER_Y[kind], out / "scatter_error_vs_mismatch.png", title)
-        )
-        varying = [p for p in varying if p not in MISMATCH]
+    varying = [p for p in columns.parameters if _numeric_varies(ok, p)]
+    y = columns.scatter_y
+    for stem, group in columns.scatter_groups.items():
+        members = [p for p in group if p in varying]
+        figures.append(_scatter(ok, members, y, errors[y], out / f"{stem}.png", title))
+        varying = [p for p in varying if p not in group]
     figures.append(
-        _scatter(ok, varying, SCATTER_Y[kind], out / "scatter_error_vs_parameters.png", title)
+        _scatter(ok, varying, y, errors[y], out / "scatter_error_vs_parameters.png", title)
     )
     figures = [f for f in figures if f is not None]
     text = _markdown(summary, title, description, execution, figures)
@@ -59,20 +59,21 @@ def write_report(
     return [*figures, out / "report.md"]
 
 
-def _histograms(ok: list[dict[str, Any]], kind: str, path: Path, title: str) -> Path | None:
-    cols = [c for c in ERROR_COLUMNS[kind] if any(r[c] is not None for r in ok)]
+def _histograms(
+    ok: list[dict[str, Any]], errors: dict[str, str], path: Path, title: str
+) -> Path | None:
+    cols = [c for c in errors if any(r[c] is not None for r in ok)]
     if not cols:
         return None
-    fig, axes = plt.subplots(1, len(cols), figsize=(4.2 * len(cols), 3.4), squeeze=False)
-    for ax, col in zip(axes[0], cols, strict=True):
+    fig, axes = _row_of_axes(len(cols), 4.2, scenario_title(title, "error distributions"))
+    for ax, col in zip(axes, cols, strict=True):
         good = [r[col] for r in ok if r[col] is not None and r["success"]]
         bad = [r[col] for r in ok if r[col] is not None and not r["success"]]
         ax.hist([good, bad], bins=20, stacked=True, color=["tab:green", "tab:red"],
                 label=[f"success ({len(good)})", f"failure ({len(bad)})"])  # fmt: skip
-        ax.set_xlabel(ERROR_COLUMNS[kind][col])
-        ax.set_ylabel("runs")
-        ax.legend(fontsize=8)
-    fig.suptitle(f"{title}: error distributions")
+        ax.set_xlabel(errors[col])
+        ax.set_ylabel(RUNS_LABEL)
+        ax.legend(fontsize=LEGEND_FONTSIZE)
     return _save(fig, path)
 
 
@@ -81,22 +82,22 @@ def _solve_times(ok: list[dict[str, Any]], path: Path, title: str) -> Path | Non
     p95 = [r["solve_time_p95_ms"] for r in ok if r["solve_time_p95_ms"] is not None]
     if not med:
         return None
-    fig, ax = plt.subplots(figsize=(5.5, 3.4))
+    fig, (ax,) = _row_of_axes(1, 5.5, scenario_title(title, "solve times"))
     ax.hist([med, p95], bins=20, label=["per-run median", "per-run p95"])
-    ax.set_xlabel("solve time (ms)")
-    ax.set_ylabel("runs")
-    ax.legend(fontsize=8)
-    ax.set_title(f"{title}: solve times")
+    ax.set_xlabel(axis_label("solve time", "ms"))
+    ax.set_ylabel(RUNS_LABEL)
+    ax.legend(fontsize=LEGEND_FONTSIZE)
     return _save(fig, path)
 
 
 def _scatter(
-    ok: list[dict[str, Any]], params: list[str], y: str, path: Path, title: str
+    ok: list[dict[str, Any]], params: list[str], y: str, y_label: str, path: Path, title: str
 ) -> Path | None:
     if not params:
         return None
-    fig, axes = plt.subplots(1, len(params), figsize=(3.8 * len(params), 3.4), squeeze=False)
-    for ax, p in zip(axes[0], params, strict=True):
+    what = f"{y_label} vs parameters"
+    fig, axes = _row_of_axes(len(params), 3.8, scenario_title(title, what))
+    for ax, p in zip(axes, params, strict=True):
         for success, colour, label in (
             (True, "tab:green", "success"),
             (False, "tab:red", "failure"),
@@ -105,19 +106,23 @@ def _scatter(
                    and bool(r["success"]) == success]  # fmt: skip
             if pts:
                 ax.scatter(*np.asarray(pts).T, s=14, color=colour, label=label, alpha=0.8)
-        ax.set_xlabel(MISMATCH.get(p, p))
-        ax.set_ylabel(ERROR_COLUMNS_ALL[y])
-        ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=8)
-    fig.suptitle(f"{title}: {ERROR_COLUMNS_ALL[y]} vs parameters")
+        ax.set_xlabel(p)
+        ax.set_ylabel(y_label)
+    axes[0].legend(fontsize=LEGEND_FONTSIZE)
     return _save(fig, path)
 
 
-def _save(fig: Any, path: Path) -> Path:
-    fig.tight_layout()
-    save_figure_atomic(fig, path, dpi=110)
-    plt.close(fig)
-    return path
+RUNS_LABEL = "runs"
+
+
+def _row_of_axes(n: int, width: float, title: str) -> tuple[Figure, list]:
+    """``n`` gridded axes side by side, each ``width`` in wide, each with its own x axis."""
+    return figure_grid(1, n, size=(width * n, 3.4), title=title, sharex=False, xlabel=None)
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    (saved,) = save_figures({path.name: fig}, path.parent)
+    return saved
 
 
 def _numeric_varies(rows: list[dict[str, Any]], column: str) -> bool:

@@ -1,31 +1,15 @@
-"""The results table (``results.csv``, one row per campaign run) and the campaign's figures.
+"""The results table (``results.csv``, one row per campaign run) and ``summary.json``.
 
-Columns, in order (empty cell = not applicable or not available; booleans as 0/1):
+Columns, in order (empty cell = not applicable or not available; booleans as 0/1): the common
+ones below, then the vehicle's parameters and results (``Vehicle.campaign_columns``; every
+column is listed in ``docs/formats.md``).
 
-- every campaign: ``key`` (content hash, the folder under ``runs/``), ``group``, ``index``
-  (within the group), ``variation`` (the axis values, ``name=value`` separated by ``;``),
-  ``kind``, ``seed``, ``status`` (ok | failed | missing = not run yet), ``success`` (ok and
-  completed without collision), ``failure_cause`` (``error: <ExceptionType>``,
-  ``collision: <obstacle>``, the illumination run's stop reason, or ``incomplete``),
-  ``error_type``, ``error`` (first 300 characters);
-- tilt parameters: ``solver``, ``wind_mode``, ``wind_force_n`` (N), ``wind_dir_deg``,
-  ``wind_sigma_n`` (N), ``mass_scale``, ``inertia_scale``, ``cf_scale``, ``offset_{x,y,z}_m``
-  (initial position minus the base's), ``noise_position_m``, ``noise_velocity_m_s``,
-  ``noise_attitude_rad``, ``noise_rate_rad_s`` (sensor-noise sigmas);
-- tilt results (``*_final`` = at the last sample: the collision time for a run that stopped
-  early): ``completed``, ``collision``, ``collision_obstacle``, ``collision_time_s``,
-  ``simulated_time_s``, ``position_error_at_20s_m``, ``position_error_final_m``,
-  ``position_error_max_m``, ``position_error_max_after_1s_m``, ``position_error_rms_m``,
-  ``min_clearance_m``, ``solver_failures``, ``solver_nonsuccess_samples``,
-  ``solve_time_{median,p95,max}_ms``, ``max_tilt_rad``, ``max_speed_m_s``,
-  ``max_disturbance_force_n``, ``wall_time_s``, ``real_time_factor``, ``worker``;
-- illumination parameters: ``mode``, ``road_speed_m_s``, ``follow_height_m``,
-  ``lamp_intensity_cd``, ``offset_{x,y,z}_m``;
-- illumination results: ``completed``, ``simulated_time_s``, ``position_error_final_m``,
-  ``illuminance_min_lx``, ``illumination_violation_max``, ``constraint_violation_max``,
-  ``min_height_m``, ``max_height_m``, ``max_off_nadir_rad``, ``softened_steps``,
-  ``solver_failures``, ``solve_time_{median,p95,max}_ms``, ``max_speed_m_s``, ``wall_time_s``,
-  ``real_time_factor``, ``worker``.
+``key`` (content hash, the folder under ``runs/``), ``group``, ``index`` (within the group),
+``variation`` (the axis values, ``name=value`` separated by ``;``), ``kind``, ``seed``,
+``status`` (ok | failed | missing = not run yet), ``success`` (ok and completed without
+collision), ``failure_cause`` (``error: <ExceptionType>``, ``collision: <obstacle>``, the
+illumination run's stop reason, or ``incomplete``), ``error_type``, ``error`` (first 300
+characters).
 """
 
 from __future__ import annotations
@@ -41,73 +25,16 @@ import numpy as np
 
 from tiltquad_drake.campaign.store import RunStore
 from tiltquad_drake.core.io import write_json_atomic, write_text_atomic
+from tiltquad_drake.vehicles import vehicle
 
 COMMON = ("key", "group", "index", "variation", "kind", "seed", "status", "success",
           "failure_cause", "error_type", "error")  # fmt: skip
-PARAMETERS = {
-    "tilt": ("solver", "wind_mode", "wind_force_n", "wind_dir_deg", "wind_sigma_n", "mass_scale",
-             "inertia_scale", "cf_scale", "offset_x_m", "offset_y_m", "offset_z_m",
-             "noise_position_m", "noise_velocity_m_s", "noise_attitude_rad", "noise_rate_rad_s"),
-    "illumination": ("mode", "road_speed_m_s", "follow_height_m", "lamp_intensity_cd",
-                     "offset_x_m", "offset_y_m", "offset_z_m"),
-}  # fmt: skip
-# column -> (source, key): source "m" metrics.json, "s" the log summary, "r" the record.
-RESULTS = {
-    "tilt": {
-        "completed": ("m", "completed"), "collision": ("m", "collision"),
-        "collision_obstacle": ("m", "collision_obstacle"),
-        "collision_time_s": ("m", "collision_time"),
-        "simulated_time_s": ("m", "simulated_time_s"),
-        "position_error_at_20s_m": ("m", "position_error_at_20s"),
-        "position_error_final_m": ("m", "position_error_final"),
-        "position_error_max_m": ("m", "position_error_max"),
-        "position_error_max_after_1s_m": ("m", "position_error_max_after_1s"),
-        "position_error_rms_m": ("m", "position_error_rms"),
-        "min_clearance_m": ("m", "min_clearance"), "solver_failures": ("m", "solver_failures"),
-        "solver_nonsuccess_samples": ("m", "solver_nonsuccess_samples"),
-        "solve_time_median_ms": ("m", "solve_time_ms.median"),
-        "solve_time_p95_ms": ("m", "solve_time_ms.p95"),
-        "solve_time_max_ms": ("m", "solve_time_ms.max"),
-        "max_tilt_rad": ("s", "max_tilt_rad"), "max_speed_m_s": ("s", "max_speed_m_s"),
-        "max_disturbance_force_n": ("s", "max_disturbance_force_n"),
-        "wall_time_s": ("m", "wall_time_s"), "real_time_factor": ("m", "real_time_factor"),
-        "worker": ("r", "worker"),
-    },
-    "illumination": {
-        "completed": ("m", "completed"), "simulated_time_s": ("m", "simulated_time_s"),
-        "position_error_final_m": ("m", "position_error_final"),
-        "illuminance_min_lx": ("m", "illuminance_min"),
-        "illumination_violation_max": ("m", "illumination_violation_max"),
-        "constraint_violation_max": ("m", "constraint_violation_max"),
-        "min_height_m": ("m", "min_height"), "max_height_m": ("m", "max_height"),
-        "max_off_nadir_rad": ("m", "max_off_nadir"), "softened_steps": ("m", "softened_steps"),
-        "solver_failures": ("m", "solver_failures"),
-        "solve_time_median_ms": ("m", "solve_time_ms.median"),
-        "solve_time_p95_ms": ("m", "solve_time_ms.p95"),
-        "solve_time_max_ms": ("m", "solve_time_ms.max"),
-        "max_speed_m_s": ("s", "max_speed_m_s"),
-        "wall_time_s": ("m", "wall_time_s"), "real_time_factor": ("m", "real_time_factor"),
-        "worker": ("r", "worker"),
-    },
-}  # fmt: skip
-# Distributions reported per kind: column -> label.
-ERROR_COLUMNS = {
-    "tilt": {
-        "position_error_at_20s_m": "position error at 20 s (m)",
-        "position_error_final_m": "final position error (m)",
-        "position_error_max_m": "max position error (m)",
-    },
-    "illumination": {
-        "position_error_final_m": "final position error (m)",
-        "illuminance_min_lx": "min illuminance (lx)",
-        "illumination_violation_max": "max illumination violation (-)",
-    },
-}
 
 
 def columns(kind: str) -> list[str]:
     """The CSV header of a campaign of ``kind``."""
-    return [*COMMON, *PARAMETERS[kind], *RESULTS[kind]]
+    cols = vehicle(kind).campaign_columns
+    return [*COMMON, *cols.parameters, *cols.results]
 
 
 def table(out_dir: str | Path) -> list[dict[str, Any]]:
@@ -115,6 +42,7 @@ def table(out_dir: str | Path) -> list[dict[str, Any]]:
     store = RunStore(out_dir)
     manifest = store.read_manifest()
     kind = manifest["kind"]
+    cols = vehicle(kind).campaign_columns
     rows = []
     for run in manifest["runs"]:
         record = store.read(run["key"]) or {"status": "missing"}
@@ -127,8 +55,8 @@ def table(out_dir: str | Path) -> list[dict[str, Any]]:
             "error_type": record.get("error_type"),
             "error": (record.get("error") or "")[:300] or None,
         }  # fmt: skip
-        row.update({k: run["parameters"].get(k) for k in PARAMETERS[kind]})
-        row.update({col: _lookup(sources[src], key) for col, (src, key) in RESULTS[kind].items()})
+        row.update({k: run["parameters"].get(k) for k in cols.parameters})
+        row.update({col: _lookup(sources[src], key) for col, (src, key) in cols.results.items()})
         row["failure_cause"] = failure_cause(record)
         row["success"] = record["status"] == "ok" and row["failure_cause"] is None
         rows.append({c: row.get(c) for c in columns(kind)})
@@ -163,6 +91,8 @@ def write_csv(rows: list[dict[str, Any]], path: str | Path, kind: str) -> None:
 
 def summarize(rows: list[dict[str, Any]], kind: str) -> dict[str, Any]:
     """The campaign's robustness figures (``summary.json``), over the runs that exist."""
+    contract = vehicle(kind)
+    columns_ = contract.campaign_columns
     ran = [r for r in rows if r["status"] != "missing"]
     ok = [r for r in ran if r["status"] == "ok"]
     successes = sum(bool(r["success"]) for r in ran)
@@ -190,7 +120,7 @@ def summarize(rows: list[dict[str, Any]], kind: str) -> dict[str, Any]:
         "success_rate": successes / len(ran) if ran else None,
         "success_rate_ci95": _wilson(successes, len(ran)),
         "groups": groups,
-        "distributions": {c: describe([r[c] for r in ok]) for c in ERROR_COLUMNS[kind]},
+        "distributions": {c: describe([r[c] for r in ok]) for c in columns_.errors},
         "solve_time_ms": {
             "median_of_run_medians": _stat(ok, "solve_time_median_ms", np.median),
             "median_of_run_p95": _stat(ok, "solve_time_p95_ms", np.median),
@@ -199,23 +129,10 @@ def summarize(rows: list[dict[str, Any]], kind: str) -> dict[str, Any]:
         },
         "solver_failures_total": int(sum(r["solver_failures"] or 0 for r in ok)),
         "runs_with_solver_failures": sum(bool(r["solver_failures"]) for r in ok),
-        **_illumination_kept(ok, kind),
+        **contract.campaign_summary(ok),
         "failures_by_cause": dict(causes.most_common()),
         "failure_examples": examples,
     }
-
-
-def _illumination_kept(ok: list[dict[str, Any]], kind: str) -> dict[str, Any]:
-    """Illumination: the share of finished runs whose illuminance/distance constraint held
-    within 5 % (the MPC's own margin) at every sample."""
-    if kind != "illumination":
-        return {}
-    held = [
-        r["illumination_violation_max"] <= 0.05
-        for r in ok
-        if r["illumination_violation_max"] is not None
-    ]
-    return {"illumination_held_rate": sum(held) / len(held) if held else None}
 
 
 def write_summary(summary: dict[str, Any], path: str | Path) -> None:

@@ -34,12 +34,12 @@ from typing import Any
 
 import yaml
 
-from tiltquad_drake.campaign.variations import AXES, Choice, build_axis, content_key
+from tiltquad_drake.campaign.variations import Choice, all_axes, build_axis, content_key
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.scenario import Scenario, parse_scenario, yaml_safe_load
+from tiltquad_drake.core.scenario import yaml_safe_load
+from tiltquad_drake.vehicles import Scenario, parse_scenario
 
 TOP_KEYS = ("campaign", "description", "scenario", "duration_s", "set", "groups")
-GROUP_KEYS = ("name", "set", *AXES)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,9 +156,10 @@ def _expand_group(
     common: dict[str, Any],
     source: str,
 ) -> list[RunSpec]:
+    group_keys = ("name", "set", *all_axes())
     if not isinstance(group, dict):
-        raise ConfigError(f"{source}: '{where}' must be a mapping with keys {list(GROUP_KEYS)}")
-    _check_keys(group, GROUP_KEYS, f"{where}.", source)
+        raise ConfigError(f"{source}: '{where}' must be a mapping with keys {list(group_keys)}")
+    _check_keys(group, group_keys, f"{where}.", source)
     name = group.get("name")
     if not isinstance(name, str) or not name.strip():
         raise ConfigError(f"{source}: '{where}.name' is required, a non-empty string, got {name!r}")
@@ -167,7 +168,7 @@ def _expand_group(
     names.add(name)
     fixed = {**common, **_overrides(group.get("set", {}), f"{where}.set", source)}
     axes: list[list[Choice]] = []
-    for axis in AXES:
+    for axis in all_axes():
         if axis in group:
             try:
                 axes.append(build_axis(axis, group[axis], base))

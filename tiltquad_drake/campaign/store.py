@@ -24,8 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from tiltquad_drake.campaign.spec import Campaign
-from tiltquad_drake.campaign.variations import run_parameters
 from tiltquad_drake.core.io import atomic_open, write_json_atomic
+from tiltquad_drake.vehicles import vehicle
 
 _SUMMARY_FIELDS = (
     "key", "kind", "seed", "group", "index", "status", "error", "error_type", "traceback",
@@ -73,13 +73,14 @@ class RunStore:
 
     def write_manifest(self, campaign: Campaign) -> None:
         """Write ``campaign.json``: the table is built from it and the stored runs alone."""
+        contract = vehicle(campaign.kind)
         runs = [
             {
                 "key": r.key,
                 "group": r.group,
                 "index": r.index,
                 "variation": r.variation,
-                "parameters": run_parameters(r.scenario, campaign.base),
+                "parameters": contract.campaign_parameters(r.scenario, campaign.base),
             }
             for r in campaign.runs
         ]

@@ -1,11 +1,13 @@
 """Variation axes of a campaign group, and the content key of a varied scenario.
 
 Each axis turns its YAML value into a list of :class:`Choice` (dotted-path overrides of the
-scenario plus the labels shown in the results table); a group's axes are crossed. Axes:
+scenario plus the labels shown in the results table); a group's axes are crossed. Every
+vehicle has ``values``; the others are the vehicle's own (``Vehicle.campaign_axes``):
 
 ==================  =========================================================================
 axis                value
 ==================  =========================================================================
+values              {dotted.path: [..], ...}: any scenario field, crossed
 seeds               list of integers, or {first, count}: ``random_seed`` (Gaussian wind and
                     sensor noise); tilt only (the illumination run has nothing random)
 constant_wind       {magnitude_n: [..], direction_deg: [..], vertical_n: 0}: constant wind
@@ -18,7 +20,6 @@ initial_offset_m    list of [dx, dy, dz] (m) added to the base's initial positio
                     {dx_m: [..], dy_m: [..], dz_m: [..]} crossed (a missing one stays 0)
 sensor_noise        list of mappings of SensorNoiseConfig fields (sigmas); tilt only
 solver              list of NMPC back ends (``tilt.nmpc.solver``); tilt only
-values              {dotted.path: [..], ...}: any scenario field, crossed
 ==================  =========================================================================
 """
 
@@ -29,28 +30,13 @@ import hashlib
 import itertools
 import json
 import math
+from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.scenario import Scenario
-from tiltquad_drake.tilt.control.config import SOLVERS
-from tiltquad_drake.tilt.systems.sensor_noise import SensorNoiseConfig
+from tiltquad_drake.vehicles import VEHICLES, Scenario, vehicle
 
-AXES = (
-    "seeds",
-    "constant_wind",
-    "mismatch",
-    "random_mismatch",
-    "initial_offset_m",
-    "sensor_noise",
-    "solver",
-    "values",
-)
-TILT_ONLY = ("seeds", "constant_wind", "mismatch", "random_mismatch", "sensor_noise", "solver")
 OFFSET_AXES = ("dx_m", "dy_m", "dz_m")
-MISMATCH_FIELDS = ("mass_scale", "inertia_scale", "thrust_coefficient_scale")
 # Bump when the meaning of a stored result changes, so old results are not reused.
 KEY_VERSION = 1
 
@@ -77,137 +63,57 @@ def content_key(scenario: Scenario) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def axes_of(kind: str) -> dict[str, Callable[[Any, Scenario], list[Choice]]]:
+    """The axes a campaign on a ``kind`` scenario may vary."""
+    return {**GENERIC_AXES, **vehicle(kind).campaign_axes()}
+
+
+def all_axes() -> list[str]:
+    """Every axis name of every registered vehicle (the keys a group may have)."""
+    return list(dict.fromkeys(a for kind in VEHICLES for a in axes_of(kind)))
+
+
 def build_axis(axis: str, value: Any, base: Scenario) -> list[Choice]:
     """The choices of one axis of a group (raises :class:`ConfigError` naming the sub-field)."""
-    if axis in TILT_ONLY and base.kind != "tilt":
-        raise ConfigError(f"applies to tilt scenarios only, the base scenario is {base.kind!r}")
-    return _BUILDERS[axis](value, base)
+    axes = axes_of(base.kind)
+    if axis not in axes:
+        owners = " or ".join(k for k in VEHICLES if axis in axes_of(k))
+        raise ConfigError(f"applies to {owners} scenarios only, the base scenario is {base.kind!r}")
+    return axes[axis](value, base)
 
 
-def _seeds(value: Any, base: Scenario) -> list[Choice]:
+def offsets(value: Any) -> list[list[float]]:
+    """The [dx, dy, dz] offsets (m) of an ``initial_offset_m`` axis: a list of triples, or
+    {dx_m: [..], dy_m: [..], dz_m: [..]} crossed (a missing one stays 0)."""
     if isinstance(value, dict):
-        _keys(value, ("first", "count"), required=("count",))
-        first = _int(value.get("first", 0), "first", 0)
-        seeds = range(first, first + _int(value["count"], "count", 1))
+        check_keys(value, OFFSET_AXES)
+        lists = [
+            [number(v, f"{a}[{i}]") for i, v in enumerate(nonempty_list(value.get(a, [0.0]), a))]
+            for a in OFFSET_AXES
+        ]
+        return [list(combo) for combo in itertools.product(*lists)]
+    triples = []
+    for i, offset in enumerate(nonempty_list(value, "")):
+        d = [number(v, f"[{i}][{j}]") for j, v in enumerate(nonempty_list(offset, f"[{i}]"))]
+        if len(d) != 3:
+            raise ConfigError(f"[{i}] must be [dx, dy, dz] (m), got {offset!r}")
+        triples.append(d)
+    return triples
+
+
+def seeds_axis(value: Any, base: Scenario) -> list[Choice]:
+    if isinstance(value, dict):
+        check_keys(value, ("first", "count"), required=("count",))
+        first = integer(value.get("first", 0), "first", 0)
+        seeds = range(first, first + integer(value["count"], "count", 1))
     else:
-        seeds = [_int(s, f"[{i}]", 0) for i, s in enumerate(_list(value, ""))]
+        seeds = [integer(s, f"[{i}]", 0) for i, s in enumerate(nonempty_list(value, ""))]
     if len(set(seeds)) != len(seeds):
         raise ConfigError(f"seeds must be distinct, got {list(seeds)}")
     for s in seeds:
         if s >= 2**32:
             raise ConfigError(f"seeds must be < 2**32, got {s}")
     return [Choice({"random_seed": s}, {"seed": s}) for s in seeds]
-
-
-def _constant_wind(value: Any, base: Scenario) -> list[Choice]:
-    _keys(value, ("magnitude_n", "direction_deg", "vertical_n"), required=("magnitude_n",))
-    magnitudes = [
-        _number(m, f"magnitude_n[{i}]", 0.0)
-        for i, m in enumerate(_list(value["magnitude_n"], "magnitude_n"))
-    ]
-    directions = [
-        _number(d, f"direction_deg[{i}]")
-        for i, d in enumerate(_list(value.get("direction_deg", [0.0]), "direction_deg"))
-    ]
-    vertical = _number(value.get("vertical_n", 0.0), "vertical_n")
-    choices = []
-    for m, d in itertools.product(magnitudes, directions):
-        a = math.radians(d)
-        force = [_clean(m * math.cos(a)), _clean(m * math.sin(a)), float(vertical)]
-        overrides = {"tilt.wind.mode": "constant", "tilt.wind.constant_force_n": force}
-        choices.append(Choice(overrides, {"wind_n": m, "wind_dir_deg": d}))
-    return choices
-
-
-def _mismatch(value: Any, base: Scenario) -> list[Choice]:
-    _keys(value, MISMATCH_FIELDS)
-    lists = [
-        [
-            _number(v, f"{f}[{i}]", 0.0, strict=True)
-            for i, v in enumerate(_list(value.get(f, [1.0]), f))
-        ]
-        for f in MISMATCH_FIELDS
-    ]
-    return [
-        _mismatch_choice(dict(zip(MISMATCH_FIELDS, combo, strict=True)))
-        for combo in itertools.product(*lists)
-    ]
-
-
-def _random_mismatch(value: Any, base: Scenario) -> list[Choice]:
-    _keys(value, ("count", "seed", *MISMATCH_FIELDS), required=("count",))
-    count = _int(value["count"], "count", 1)
-    rng = np.random.default_rng(_int(value.get("seed", 0), "seed", 0))
-    ranges = {}
-    for f in MISMATCH_FIELDS:
-        if f in value:
-            lo, hi = (
-                _number(v, f"{f}[{i}]", 0.0, strict=True) for i, v in enumerate(_list(value[f], f))
-            )
-            if not lo <= hi:
-                raise ConfigError(f"{f} must be [low, high] with low <= high, got {value[f]}")
-            ranges[f] = (lo, hi)
-    if not ranges:
-        raise ConfigError(f"give a [low, high] range for at least one of {list(MISMATCH_FIELDS)}")
-    draws = {f: rng.uniform(lo, hi, count) for f, (lo, hi) in ranges.items()}
-    return [
-        _mismatch_choice({f: round(float(d[k]), 6) for f, d in draws.items()}) for k in range(count)
-    ]
-
-
-def _mismatch_choice(scales: dict[str, float]) -> Choice:
-    return Choice({f"tilt.mismatch.{f}": v for f, v in scales.items()}, dict(scales))
-
-
-def _initial_offset(value: Any, base: Scenario) -> list[Choice]:
-    if isinstance(value, dict):  # {dx_m: [..], dy_m: [..], dz_m: [..]}, crossed
-        _keys(value, OFFSET_AXES)
-        lists = [
-            [_number(v, f"{a}[{i}]") for i, v in enumerate(_list(value.get(a, [0.0]), a))]
-            for a in OFFSET_AXES
-        ]
-        offsets = [list(combo) for combo in itertools.product(*lists)]
-    else:
-        offsets = []
-        for i, offset in enumerate(_list(value, "")):
-            d = [_number(v, f"[{i}][{j}]") for j, v in enumerate(_list(offset, f"[{i}]"))]
-            if len(d) != 3:
-                raise ConfigError(f"[{i}] must be [dx, dy, dz] (m), got {offset!r}")
-            offsets.append(d)
-    choices = []
-    for d in offsets:
-        label = {"offset_m": d}
-        if base.kind == "tilt":
-            p0 = base.tilt.initial_position_m or base.tilt.planner.waypoints_m[0]
-            p = [_clean(a + b) for a, b in zip(p0, d, strict=True)]
-            choices.append(Choice({"tilt.initial_position_m": p}, label))
-        else:
-            x0 = list(map(float, base.illumination.initial_state))
-            for j, k in enumerate((0, 2, 4)):  # χ = [x, ẋ, y, ẏ, z, ż, ...]
-                x0[k] = _clean(x0[k] + d[j])
-            choices.append(Choice({"illumination.initial_state": x0}, label))
-    return choices
-
-
-def _sensor_noise(value: Any, base: Scenario) -> list[Choice]:
-    fields = tuple(f.name for f in dataclasses.fields(SensorNoiseConfig))
-    choices = []
-    for i, level in enumerate(_list(value, "")):
-        if not isinstance(level, dict):
-            raise ConfigError(f"[{i}] must be a mapping of {list(fields)}, got {level!r}")
-        _keys(level, fields, prefix=f"[{i}].")
-        sigmas = {k: _number(v, f"[{i}].{k}", 0.0) for k, v in level.items()}
-        overrides = {f"tilt.sensor_noise.{k}": v for k, v in sigmas.items()}
-        choices.append(Choice(overrides, {f"noise.{k}": v for k, v in sigmas.items()}))
-    return choices
-
-
-def _solver(value: Any, base: Scenario) -> list[Choice]:
-    names = _list(value, "")
-    for i, name in enumerate(names):
-        if name not in SOLVERS:
-            raise ConfigError(f"[{i}] must be one of {list(SOLVERS)}, got {name!r}")
-    return [Choice({"tilt.nmpc.solver": n}, {"solver": n}) for n in names]
 
 
 def _values(value: Any, base: Scenario) -> list[Choice]:
@@ -217,26 +123,18 @@ def _values(value: Any, base: Scenario) -> list[Choice]:
     for p in paths:
         if not isinstance(p, str) or not all(p.split(".")):
             raise ConfigError(f"bad field path {p!r}")
-    lists = [_list(value[p], p) for p in paths]
+    lists = [nonempty_list(value[p], p) for p in paths]
     return [
         Choice(dict(zip(paths, combo, strict=True)), dict(zip(paths, combo, strict=True)))
         for combo in itertools.product(*lists)
     ]
 
 
-_BUILDERS = {
-    "seeds": _seeds,
-    "constant_wind": _constant_wind,
-    "mismatch": _mismatch,
-    "random_mismatch": _random_mismatch,
-    "initial_offset_m": _initial_offset,
-    "sensor_noise": _sensor_noise,
-    "solver": _solver,
-    "values": _values,
-}
+#: Axes every vehicle has; a vehicle adds its own (``Vehicle.campaign_axes``).
+GENERIC_AXES: dict[str, Callable[[Any, Scenario], list[Choice]]] = {"values": _values}
 
 
-def _keys(
+def check_keys(
     value: Any, allowed: tuple[str, ...], required: tuple[str, ...] = (), prefix: str = ""
 ) -> None:
     if not isinstance(value, dict):
@@ -249,7 +147,7 @@ def _keys(
             raise ConfigError(f"missing required field '{prefix}{key}'")
 
 
-def _list(item: Any, where: str) -> list:
+def nonempty_list(item: Any, where: str) -> list:
     """``item`` checked to be a non-empty list."""
     where = where or "the value"
     if not isinstance(item, list) or not item:
@@ -257,7 +155,7 @@ def _list(item: Any, where: str) -> list:
     return item
 
 
-def _number(value: Any, where: str, minimum: float | None = None, strict: bool = False) -> float:
+def number(value: Any, where: str, minimum: float | None = None, strict: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ConfigError(f"{where} must be a finite number, got {value!r}")
     if minimum is not None and (value <= minimum if strict else value < minimum):
@@ -265,54 +163,12 @@ def _number(value: Any, where: str, minimum: float | None = None, strict: bool =
     return float(value)
 
 
-def _int(value: Any, where: str, minimum: int) -> int:
+def integer(value: Any, where: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ConfigError(f"{where} must be an integer >= {minimum}, got {value!r}")
     return value
 
 
-def _clean(x: float) -> float:
+def clean(x: float) -> float:
     """Round away the last-bit noise of trigonometry and sums (stable keys), and -0.0."""
     return round(x, 12) + 0.0
-
-
-def run_parameters(scenario: Scenario, base: Scenario) -> dict[str, Any]:
-    """The physical values a run varies, as flat table columns (see :mod:`.results`).
-
-    Offsets are relative to the campaign's base scenario, so they read as the variation did.
-    """
-    if scenario.kind == "tilt":
-        t, b = scenario.tilt, base.tilt
-        p = t.initial_position_m or t.planner.waypoints_m[0]
-        p0 = b.initial_position_m or b.planner.waypoints_m[0]
-        wind = t.wind
-        force = np.asarray(wind.constant_force_n, float) if wind.mode == "constant" else None
-        noise = t.sensor_noise
-        return {
-            "solver": "open_loop" if t.open_loop else t.nmpc.solver,
-            "wind_mode": wind.mode,
-            "wind_force_n": None if force is None else _clean(float(np.linalg.norm(force))),
-            "wind_dir_deg": None
-            if force is None or not force[:2].any()
-            else _clean(math.degrees(math.atan2(force[1], force[0]))),
-            "wind_sigma_n": wind.sigma_n if wind.mode == "gaussian" else None,
-            "mass_scale": t.mismatch.mass_scale,
-            "inertia_scale": t.mismatch.inertia_scale,
-            "cf_scale": t.mismatch.thrust_coefficient_scale,
-            **{f"offset_{a}_m": _clean(p[i] - p0[i]) for i, a in enumerate("xyz")},
-            "noise_position_m": noise.position_sigma_m,
-            "noise_velocity_m_s": noise.velocity_sigma_m_s,
-            "noise_attitude_rad": noise.attitude_sigma_rad,
-            "noise_rate_rad_s": noise.angular_velocity_sigma_rad_s,
-        }
-    c, b = scenario.illumination, base.illumination
-    return {
-        "mode": c.mpc.mode,
-        "road_speed_m_s": c.road.speed_m_s,
-        "follow_height_m": c.mpc.follow_height_m,
-        "lamp_intensity_cd": c.lamp.intensity_cd,
-        **{
-            f"offset_{a}_m": _clean(c.initial_state[k] - b.initial_state[k])
-            for a, k in zip("xyz", (0, 2, 4), strict=True)
-        },
-    }

@@ -1,21 +1,31 @@
-"""Command-line front ends (argparse); the scripts in ``scripts/`` are thin wrappers.
+"""The ``tiltquad`` command: ``simulate``, ``replay``, ``campaign``, ``render-diagrams`` and
+each vehicle's own commands (``compare``, ``compare-illumination``).
 
-Every bad flag value or scenario gives one error line on stderr and exit code 2.
+The scripts in ``scripts/`` are three-line wrappers of these subcommands. Every bad flag value
+or scenario gives one error line on stderr and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
 from tiltquad_drake.core.errors import ConfigError
 
-REPO = Path(__file__).resolve().parents[2]
-DEFAULT_SCENARIO = REPO / "diagrams" / "tilt_nominal.yaml"
+#: Default output root, relative to the working directory.
+OUT_ROOT = Path("out")
+#: Subcommands that are not a vehicle's: name -> "module:function(argv, prog)".
+COMMANDS = {
+    "simulate": "tiltquad_drake.core.cli:simulate_main",
+    "replay": "tiltquad_drake.viz.replay:main",
+    "campaign": "tiltquad_drake.campaign.cli:main",
+    "render-diagrams": "tiltquad_drake.core.graphviz:main",
+}
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -26,25 +36,50 @@ class OneLineParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _nonnegative_int(text: str) -> int:
-    value = int(text)
+def nonnegative_int(text: str) -> int:
+    """argparse type: an integer >= 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
     return value
 
 
 def positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0 or value != value or value == float("inf"):
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 0 < value < float("inf"):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
 
 
-def simulate_parser() -> argparse.ArgumentParser:
+def fail(prog: str, message: str) -> int:
+    """Print the one error line of a command and return its exit code, 2."""
+    sys.stderr.write(f"{prog}: error: {message}\n")
+    return 2
+
+
+def silence() -> None:
+    """--quiet: no Python warnings (the path's clearance note) and no Drake INFO lines."""
+    import logging
+    import warnings
+
+    warnings.simplefilter("ignore")
+    logging.getLogger("drake").setLevel(logging.WARNING)
+
+
+def simulate_parser(prog: str = "tiltquad simulate") -> argparse.ArgumentParser:
     from tiltquad_drake.tilt.control.config import SOLVERS
 
-    p = OneLineParser(prog="simulate.py", description="Simulate a scenario file from diagrams/.")
-    p.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario YAML")
+    p = OneLineParser(prog=prog, description="Simulate a scenario (a file, or a shipped name).")
+    p.add_argument(
+        "scenario", nargs="?", default="tilt_nominal", help="scenario YAML or shipped name"
+    )
     p.add_argument("--out", type=Path, help="output folder (default out/<scenario name>/)")
     p.add_argument("--solver", choices=SOLVERS, help="override the NMPC back end")
     p.add_argument(
@@ -52,7 +87,7 @@ def simulate_parser() -> argparse.ArgumentParser:
         choices=("zero", "hover"),
         help="override the NMPC's input-cost target (zero: the reference code's)",
     )
-    p.add_argument("--seed", type=_nonnegative_int, help="override the scenario's random_seed")
+    p.add_argument("--seed", type=nonnegative_int, help="override the scenario's random_seed")
     p.add_argument("--duration", type=positive_float, help="simulate only this long (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat")
@@ -65,27 +100,14 @@ def simulate_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _silence() -> None:
-    """--quiet: no Python warnings (the path's clearance note) and no Drake INFO lines."""
-    import logging
-    import warnings
-
-    warnings.simplefilter("ignore")
-    logging.getLogger("drake").setLevel(logging.WARNING)
-
-
-def _fail(prog: str, message: str) -> int:
-    sys.stderr.write(f"{prog}: error: {message}\n")
-    return 2
-
-
-def simulate_main(argv: list[str] | None = None) -> int:
-    """Entry point of ``scripts/simulate.py``."""
+def simulate_main(argv: Sequence[str] | None = None, prog: str = "tiltquad simulate") -> int:
+    """``tiltquad simulate``: run one scenario into its output folder."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # tiny matrices: threads only add jitter
-    args = simulate_parser().parse_args(argv)
+    args = simulate_parser(prog).parse_args(argv)
     if args.quiet:
-        _silence()
-    from tiltquad_drake.core.scenario import load_scenario
+        silence()
+    from tiltquad_drake.core.progress import simulated_time_bar
+    from tiltquad_drake.vehicles import load_scenario, vehicle_of
 
     try:
         scenario = load_scenario(args.scenario)
@@ -100,63 +122,66 @@ def simulate_main(argv: list[str] | None = None) -> int:
                 raise ConfigError(f"--{flag.replace('_', '-')} applies to tilt scenarios only")
             setattr(scenario.tilt.nmpc, field, value)
             scenario.tilt.nmpc.validate()
-        out = args.out or REPO / "out" / scenario.name
-        result = run_scenario(scenario, out, args)
+        out = args.out or OUT_ROOT / scenario.name
+        meshcat = None
+        if args.meshcat:
+            from pydrake.geometry import StartMeshcat
+
+            meshcat = StartMeshcat()
+            print(f"Meshcat: {meshcat.web_url()}", flush=True)
+        duration = args.duration or scenario.simulation_duration
+        with simulated_time_bar(duration, scenario.name, enabled=not args.quiet) as progress:
+            result = vehicle_of(scenario).run(
+                scenario,
+                Path(out),
+                duration_s=duration,
+                progress=progress,
+                figures=not args.no_figures,
+                replay=not args.no_replay,
+                meshcat=meshcat,
+            )
     except ConfigError as exc:
-        return _fail("simulate.py", str(exc))
+        return fail(prog, str(exc))
     if not args.quiet:
-        print(json.dumps(result, indent=2))
+        print(json.dumps(result.metrics, indent=2))
         print(f"outputs in {out}")
     return 0
 
 
-def run_scenario(scenario: Any, out: Path, args: argparse.Namespace) -> dict[str, Any]:
-    """Run either scenario kind with the command-line options; return its metrics."""
-    meshcat = None
-    if args.meshcat:
-        from pydrake.geometry import StartMeshcat
+def commands() -> dict[str, str]:
+    """Every subcommand: the generic ones and those the registered vehicles add."""
+    from tiltquad_drake.vehicles import VEHICLES, vehicle
 
-        meshcat = StartMeshcat()
-        print(f"Meshcat: {meshcat.web_url()}", flush=True)
-    duration = args.duration or scenario.simulation_duration
-    if scenario.kind == "illumination":
-        from tiltquad_drake.illumination.run import run_illumination
+    table = dict(COMMANDS)
+    for name in VEHICLES:
+        table.update(vehicle(name).commands)
+    return table
 
-        return run_illumination(
-            scenario.illumination,
-            name=scenario.name,
-            seed=scenario.random_seed,
-            duration_s=duration,
-            out_dir=Path(out),
-            quiet=args.quiet,
-            meshcat=meshcat,
-            figures=not args.no_figures,
-            replay=not args.no_replay,
-        )
-    from tiltquad_drake.tilt.run import run_tilt
 
-    bar = None
-    if not args.quiet:
-        from tqdm import tqdm
+def command(name: str) -> Callable[..., int]:
+    """The entry function of subcommand ``name``."""
+    table = commands()
+    if name not in table:
+        raise ConfigError(f"command must be one of {sorted(table)}, got {name!r}")
+    module, function = table[name].split(":")
+    return getattr(importlib.import_module(module), function)
 
-        bar = tqdm(total=round(duration, 3), unit="sim s", desc=scenario.name, leave=False)
 
-    def progress(t: float) -> None:
-        if bar is not None:
-            bar.n = round(min(t, duration), 3)
-            bar.refresh()
+def run_command(name: str, prog: str) -> int:
+    """What a script in ``scripts/`` does: subcommand ``name`` on ``sys.argv[1:]``."""
+    return command(name)(sys.argv[1:], prog=prog)
 
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``tiltquad COMMAND [ARGS]``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    names = sorted(commands())
+    if not argv or argv[0] in ("-h", "--help"):
+        print(f"usage: tiltquad {{{','.join(names)}}} [ARGS]\n\n"
+              "Run 'tiltquad COMMAND --help' for a command's arguments.")  # fmt: skip
+        return 0 if argv else 2
     try:
-        result = run_tilt(
-            scenario,
-            Path(out),
-            duration_s=duration,
-            progress=progress,
-            figures=not args.no_figures,
-            replay=not args.no_replay,
-            meshcat=meshcat,
-        )
-    finally:
-        if bar is not None:
-            bar.close()
-    return result.metrics
+        entry = command(argv[0])
+    except ConfigError as exc:
+        return fail("tiltquad", str(exc))
+    return entry(argv[1:], prog=f"tiltquad {argv[0]}")

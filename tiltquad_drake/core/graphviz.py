@@ -8,8 +8,6 @@ dependency); ``dot -Tsvg diagrams/NAME.dot -o NAME.svg`` renders one.
 """
 
 import re
-import warnings
-from collections.abc import Callable
 from pathlib import Path
 
 from pydrake.systems.framework import Diagram
@@ -42,40 +40,42 @@ def normalized_graphviz(diagram: Diagram) -> str:
     return "\n".join(out + sorted(edges))
 
 
-def _tilt(scenario_file: str) -> Callable[[], Diagram]:
-    def build() -> Diagram:
-        from tiltquad_drake.core.scenario import load_scenario
-        from tiltquad_drake.tilt.diagram import build_tilt_diagram
+def diagram_names() -> dict[str, tuple[str, str]]:
+    """Every rendering the registered vehicles keep: name -> (vehicle, scenario file stem)."""
+    from tiltquad_drake.vehicles import VEHICLES, vehicle
 
-        scenario = load_scenario(DIAGRAM_DIR / scenario_file)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the seed path's clearance warning
-            return build_tilt_diagram(scenario.tilt, seed=scenario.random_seed).diagram
-
-    return build
-
-
-def _illumination(scenario_file: str) -> Callable[[], Diagram]:
-    def build() -> Diagram:
-        from tiltquad_drake.core.scenario import load_scenario
-        from tiltquad_drake.illumination.diagram import build_illumination_diagram
-
-        scenario = load_scenario(DIAGRAM_DIR / scenario_file)
-        return build_illumination_diagram(scenario.illumination).diagram
-
-    return build
-
-
-# Rendered name -> builder of a representative diagram of that shape.
-DIAGRAMS: dict[str, Callable[[], Diagram]] = {
-    "tilt_open_loop": _tilt("tilt_open_loop.yaml"),
-    "tilt_nmpc": _tilt("tilt_nominal.yaml"),
-    "illumination_mpc": _illumination("illumination_constrained.yaml"),
-}
+    return {
+        name: (kind, stem)
+        for kind in VEHICLES
+        for name, stem in vehicle(kind).rendered_diagrams.items()
+    }
 
 
 def render(name: str) -> str:
-    """The normalised Graphviz text of the diagram ``name`` (a key of :data:`DIAGRAMS`)."""
-    if name not in DIAGRAMS:
-        raise ConfigError(f"diagram name must be one of {sorted(DIAGRAMS)}, got {name!r}")
-    return normalized_graphviz(DIAGRAMS[name]())
+    """The normalised Graphviz text of the rendering ``name`` (a key of :func:`diagram_names`)."""
+    from tiltquad_drake.vehicles import load_scenario, vehicle
+
+    names = diagram_names()
+    if name not in names:
+        raise ConfigError(f"diagram name must be one of {sorted(names)}, got {name!r}")
+    kind, stem = names[name]
+    scenario = load_scenario(DIAGRAM_DIR / f"{stem}.yaml")
+    return normalized_graphviz(vehicle(kind).build_diagram(scenario).diagram)
+
+
+def main(argv: list[str] | None = None, prog: str = "tiltquad render-diagrams") -> int:
+    """``tiltquad render-diagrams [NAME ...]``: rewrite ``diagrams/NAME.dot`` (default: all)."""
+    from tiltquad_drake.core.cli import OneLineParser, fail
+    from tiltquad_drake.core.io import write_text_atomic
+
+    parser = OneLineParser(prog=prog, description="Regenerate the Graphviz files diagrams/*.dot.")
+    parser.add_argument("names", nargs="*", help="renderings (default: all)")
+    args = parser.parse_args(argv)
+    try:
+        for name in args.names or sorted(diagram_names()):
+            path = DIAGRAM_DIR / f"{name}.dot"
+            write_text_atomic(path, render(name))
+            print(f"wrote {path}")
+    except ConfigError as exc:
+        return fail(prog, str(exc))
+    return 0

@@ -1,203 +1,57 @@
-"""Scenario files: the schema (dataclasses) and a loader whose errors name the field.
-
-A scenario file is YAML with a name, a seed, a duration and exactly one of ``tilt`` or
-``illumination``. Everything else has defaults (REFERENCE.md); a file only overrides what it
-names (``yaml_load_typed(..., retain_map_defaults=True)``).
+"""Typed YAML loading with errors that name the field: the scenario loader's machinery.
 
 Before ``yaml_load_typed`` runs, the raw YAML is checked against the schema so that an unknown
 key, a wrong type or a missing required field gives one :class:`ConfigError` naming the full
 path (``tilt.vehicle.mass_kg``) and what is allowed, instead of Drake's context-free message.
-After loading, every dataclass's ``validate()`` runs, again with the path in the message.
+After loading, every dataclass's ``validate()`` runs, again with the path in the message. The
+scenario schema itself (made of each vehicle's section) is :mod:`tiltquad_drake.vehicles`.
 """
 
 import dataclasses
-import math
 import os
 import re
 import types
 import typing
 from pathlib import Path
-from typing import Any, Self
+from typing import Any
 
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.validation import require_in_range, require_length, require_positive
-from tiltquad_drake.illumination.scenario import IlluminationScenario
-from tiltquad_drake.tilt.control.config import NmpcConfig
-from tiltquad_drake.tilt.params import TiltQuadParams
-from tiltquad_drake.tilt.safety_config import SafetyConfig
-from tiltquad_drake.tilt.systems.disturbance_observer import ObserverConfig
-from tiltquad_drake.tilt.systems.planner import PlannerParams
-from tiltquad_drake.tilt.systems.sensor_noise import SensorNoiseConfig
-from tiltquad_drake.tilt.systems.wind import WindParams
 
 
-@dataclasses.dataclass
-class AllocatorConfig:
-    """Optional actuator limits of the Voliro allocator (None = unlimited)."""
-
-    max_rotor_speed_squared: float | None = None
-    # Largest tilt away from the thrust-up (hover) orientation α = π (rad), in [0, π].
-    max_tilt_rad: float | None = None
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> Self:
-        if self.max_rotor_speed_squared is not None:
-            require_positive("max_rotor_speed_squared", self.max_rotor_speed_squared)
-        if self.max_tilt_rad is not None:
-            require_in_range("max_tilt_rad", self.max_tilt_rad, 0.0, math.pi)
-        return self
-
-
-@dataclasses.dataclass
-class AeroConfig:
-    """Ground- and ceiling-effect switches of the simulated plant (never in the NMPC model)."""
-
-    ground_effect: bool = True
-    ceiling_effect: bool = True
-    # Cap on the thrust amplification factor; both formulas are singular at the surface.
-    max_factor: float = 2.0
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> Self:
-        if not self.max_factor >= 1.0:
-            raise ConfigError(f"max_factor must be >= 1, got {self.max_factor!r}")
-        return self
-
-
-@dataclasses.dataclass
-class MismatchConfig:
-    """Model mismatch: the simulated plant's parameters scaled, the controller's left nominal.
-
-    ``mass_scale`` and ``inertia_scale`` scale the rigid body, ``thrust_coefficient_scale``
-    the rotors' c_f (and so the real thrust for a commanded rotor speed); the NMPC and the
-    allocator keep the nominal vehicle, as a real controller would.
-    """
-
-    mass_scale: float = 1.0
-    inertia_scale: float = 1.0
-    thrust_coefficient_scale: float = 1.0
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> Self:
-        for field in dataclasses.fields(self):
-            require_positive(field.name, getattr(self, field.name))
-        return self
-
-    def apply(self, vehicle: TiltQuadParams) -> TiltQuadParams:
-        """The plant's parameters: ``vehicle`` with the scales applied."""
-        return dataclasses.replace(
-            vehicle,
-            mass_kg=vehicle.mass_kg * self.mass_scale,
-            inertia_diagonal_kg_m2=[v * self.inertia_scale for v in vehicle.inertia_diagonal_kg_m2],
-            inertia_products_kg_m2=[v * self.inertia_scale for v in vehicle.inertia_products_kg_m2],
-            thrust_coefficient=vehicle.thrust_coefficient * self.thrust_coefficient_scale,
-        )
-
-
-@dataclasses.dataclass
-class TiltScenario:
-    """Everything a tilting-quadrotor run needs besides name, seed and duration.
-
-    The scenario's ``random_seed`` seeds the wind (it replaces ``wind.seed``) and the NMPC's
-    ``horizon`` sets the planner's reference horizon, so each has one source of truth.
-    """
-
-    vehicle: TiltQuadParams = dataclasses.field(default_factory=TiltQuadParams)
-    planner: PlannerParams = dataclasses.field(default_factory=PlannerParams)
-    wind: WindParams = dataclasses.field(default_factory=WindParams)
-    nmpc: NmpcConfig = dataclasses.field(default_factory=NmpcConfig)
-    allocator: AllocatorConfig = dataclasses.field(default_factory=AllocatorConfig)
-    aero: AeroConfig = dataclasses.field(default_factory=AeroConfig)
-    safety: SafetyConfig = dataclasses.field(default_factory=SafetyConfig)
-    mismatch: MismatchConfig = dataclasses.field(default_factory=MismatchConfig)
-    sensor_noise: SensorNoiseConfig = dataclasses.field(default_factory=SensorNoiseConfig)
-    disturbance_observer: ObserverConfig = dataclasses.field(default_factory=ObserverConfig)
-    # Initial position (m); None = the first waypoint. Initial attitude is identity, rest zero.
-    initial_position_m: list[float] | None = None
-    # True: a constant hover wrench instead of the NMPC (the open-loop demo).
-    open_loop: bool = False
-    # Error-controlled integrator accuracy of the plant simulation.
-    integrator_accuracy: float = 1e-6
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> Self:
-        if self.initial_position_m is not None:
-            require_length("initial_position_m", self.initial_position_m, 3)
-        require_positive("integrator_accuracy", self.integrator_accuracy)
-        if abs(self.planner.sample_period_s - self.nmpc.sample_period_s) > 1e-12:
-            raise ConfigError(
-                "planner.sample_period_s must equal nmpc.sample_period_s (the reference horizon "
-                f"is sampled at the controller period), got {self.planner.sample_period_s} and "
-                f"{self.nmpc.sample_period_s}"
-            )
-        return self
-
-
-@dataclasses.dataclass
-class Scenario:
-    """A scenario file: ``name`` and exactly one of ``tilt`` / ``illumination`` are required."""
-
-    name: str = ""
-    random_seed: int = 0
-    simulation_duration: float = 25.0
-    tilt: TiltScenario | None = None
-    illumination: IlluminationScenario | None = None
-
-    @property
-    def kind(self) -> str:
-        """'tilt' or 'illumination'."""
-        return "tilt" if self.tilt is not None else "illumination"
-
-    def validate(self) -> Self:
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ConfigError("name: required, a non-empty string")
-        if not isinstance(self.random_seed, int) or not 0 <= self.random_seed < 2**32:
-            raise ConfigError(
-                f"random_seed must be an integer in [0, 2**32), got {self.random_seed!r}"
-            )
-        require_positive("simulation_duration", self.simulation_duration)
-        if (self.tilt is None) == (self.illumination is None):
-            raise ConfigError("exactly one of 'tilt' or 'illumination' is required")
-        return self
-
-
-def load_scenario(path: str | os.PathLike[str]) -> Scenario:
-    """Load and validate a scenario file; raise :class:`ConfigError` naming the bad field."""
+def read_text(path: str | os.PathLike[str], what: str = "scenario file") -> str:
+    """The text of a YAML input file, or a :class:`ConfigError` saying why it cannot be read."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"scenario file {str(path)!r} does not exist")
-    return parse_scenario(path.read_text(), source=str(path))
+        raise ConfigError(f"{what} {str(path)!r} does not exist")
+    return path.read_text()
 
 
-def parse_scenario(text: str, source: str = "<string>") -> Scenario:
-    """Parse scenario YAML text (see :func:`load_scenario`)."""
+def load_typed(
+    schema: type, text: str, source: str, *, what: str, required: tuple[str, ...] = ()
+) -> tuple[dict, Any]:
+    """``yaml_load_typed(schema, text, retain_map_defaults=True)`` with path-named errors.
+
+    Returns ``(raw mapping, typed object)``; every nested ``validate()`` has run.
+    """
     try:
         raw = yaml_safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
     if not isinstance(raw, dict):
-        raise ConfigError(f"{source}: the top level must be a mapping of scenario fields")
-    for key in ("name",):
+        raise ConfigError(f"{source}: the top level must be a mapping of {what} fields")
+    for key in required:
         if key not in raw:
             raise ConfigError(f"{source}: missing required field '{key}'")
-    _check_against_schema(raw, Scenario, prefix="", source=source)
+    _check_against_schema(raw, schema, prefix="", source=source)
     try:
-        scenario = yaml_load_typed(schema=Scenario, data=text, retain_map_defaults=True)
+        value = yaml_load_typed(schema=schema, data=text, retain_map_defaults=True)
     except (RuntimeError, ValueError, TypeError) as exc:  # the pre-check should catch these
         raise ConfigError(f"{source}: {exc}") from None
-    _validate_tree(scenario, prefix="", source=source)
-    return scenario
+    validate_tree(value, prefix="", source=source)
+    return raw, value
 
 
 class _Loader(yaml.SafeLoader):
@@ -259,12 +113,12 @@ def _check_value(value: Any, hint: Any, where: str, source: str) -> None:
         )
 
 
-def _validate_tree(obj: Any, prefix: str, source: str) -> None:
+def validate_tree(obj: Any, prefix: str, source: str) -> None:
     """Run ``validate()`` bottom-up on every dataclass, prefixing errors with the field path."""
     for field in dataclasses.fields(obj):
         child = getattr(obj, field.name)
         if dataclasses.is_dataclass(child):
-            _validate_tree(child, f"{prefix}{field.name}.", source)
+            validate_tree(child, f"{prefix}{field.name}.", source)
     if hasattr(obj, "validate"):
         try:
             obj.validate()

@@ -7,13 +7,22 @@ import pathlib
 from collections.abc import Sequence
 
 import numpy as np
-from matplotlib.figure import Figure
 
-from tiltquad_drake.core.io import save_figure_atomic, write_json_atomic, write_text_atomic
+from tiltquad_drake.core.io import write_json_atomic, write_text_atomic
+from tiltquad_drake.core.plotting import (
+    LEGEND_FONTSIZE,
+    axis_label,
+    mark_level,
+    plot_reference,
+    save_figures,
+    top_view,
+)
 from tiltquad_drake.illumination.control.constraints import paper_bounds
+from tiltquad_drake.illumination.plots import INPUT_LABELS, column_figure
 from tiltquad_drake.illumination.run import run_illumination
 from tiltquad_drake.illumination.scenario import IlluminationScenario
-from tiltquad_drake.illumination.scenario_file import load_illumination_file
+from tiltquad_drake.illumination.systems.plant import IlluminationState
+from tiltquad_drake.vehicles import load_scenario
 
 #: (metric key, label, scale, format, what the paper reports for its constrained run)
 ROWS = (
@@ -69,89 +78,74 @@ def markdown_table(results: dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _axes(rows: int, title: str) -> tuple[Figure, list]:
-    fig = Figure(figsize=(9, 2.1 * rows + 0.6), constrained_layout=True)
-    axes = list(fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0])
-    fig.suptitle(title)
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("time (s)")
-    return fig, axes
-
-
 def comparison_figures(logs: dict, configs: dict[str, IlluminationScenario]) -> dict:
     """Figures overlaying the runs (one colour per run; reference dashed, bounds dotted)."""
     names = list(logs)
     first = logs[names[0]]
+    ref = IlluminationState(first["reference"].T)
+    states = {name: IlluminationState(logs[name]["state"].T) for name in names}
     figs = {}
-    fig, axes = _axes(4, "Inputs u1 … u4")
+    fig, axes = column_figure(4, "Inputs u1 … u4", row_height=2.1)
     for k, name in enumerate(names):
         for i, ax in enumerate(axes):
             t, u = logs[name]["time"], logs[name]["u"][:, i]
             ax.step(t, u, where="pre", label=name, **_style(k))
-    for ax, label in zip(axes, ("u1 = T (N)", "u2 = τx (N·m)", "u3 = τy (N·m)", "u4 = τz (N·m)"),
-                         strict=True):  # fmt: skip
+    for ax, label in zip(axes, INPUT_LABELS, strict=True):
         ax.set_ylabel(label)
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=LEGEND_FONTSIZE)
     figs["compare_inputs"] = fig
-    fig, axes = _axes(4, "States x, y, z, ψ (reference dashed)")
-    for ax, i, label in zip(
-        axes, (0, 2, 4, 10), ("x (m)", "y (m)", "z (m)", "ψ (deg)"), strict=True
-    ):
-        scale = 180 / math.pi if i == 10 else 1.0
-        ax.plot(first["time"], scale * first["reference"][:, i], "k--", label="reference")
+    fig, axes = column_figure(4, "States x, y, z, ψ (reference dashed)", row_height=2.1)
+    rows = (("x", "x", "m"), ("y", "y", "m"), ("z", "z", "m"), ("psi", "ψ", "deg"))
+    for ax, (field, label, unit) in zip(axes, rows, strict=True):
+        scale = 180 / math.pi if field == "psi" else 1.0
+        plot_reference(ax, first["time"], scale * getattr(ref, field))
         for k, name in enumerate(names):
-            ax.plot(logs[name]["time"], scale * logs[name]["state"][:, i], label=name, **_style(k))
-        ax.set_ylabel(label)
-    axes[0].legend(fontsize=8)
+            ax.plot(logs[name]["time"], scale * getattr(states[name], field), label=name,
+                    **_style(k))  # fmt: skip
+        ax.set_ylabel(axis_label(label, unit))
+    axes[0].legend(fontsize=LEGEND_FONTSIZE)
     figs["compare_states"] = fig
-    fig, axes = _axes(2, "Pitch and height with their bounds")
+    fig, axes = column_figure(2, "Pitch and height with their bounds", row_height=2.1)
     config = configs[names[0]]
     pb = paper_bounds(config.task, config.lamp, warn=False)
     E0, I0 = config.task.min_illuminance_lx, config.lamp.intensity_cd
     for k, name in enumerate(names):
-        t, x = logs[name]["time"], logs[name]["state"]
-        axes[0].plot(t, np.degrees(x[:, 8]), label=name, **_style(k))
-        line = axes[1].plot(t, x[:, 4], label=name, **_style(k))[0]
+        t, x = logs[name]["time"], states[name]
+        axes[0].plot(t, np.degrees(x.theta), label=name, **_style(k))
+        line = axes[1].plot(t, x.z, label=name, **_style(k))[0]
         if configs[name].mpc.mode == "exact":
             bound = math.sqrt(I0 / E0) * np.cos(logs[name]["off_nadir_angle"]) ** 1.5
             axes[1].plot(t, bound, ":", color=line.get_color(), label=f"{name}: E ≥ E0 bound")
-    axes[0].axhline(math.degrees(pb.pitch_max_rad), color="m", ls=":", label="paper θ0 (repaired)")
-    axes[0].set_ylabel("pitch θ (deg)")
-    axes[1].axhline(pb.height_max_m, color="m", ls=":", label="paper height bound")
-    axes[1].axhline(math.sqrt(I0 / E0), color="r", ls=":", label="sqrt(I0/E0), straight down")
-    axes[1].plot(first["time"], first["reference"][:, 4], "k--", label="reference")
-    axes[1].set_ylabel("height z (m)")
-    axes[0].legend(fontsize=8)
+    mark_level(axes[0], math.degrees(pb.pitch_max_rad), "paper θ0 (repaired)", color="m")
+    axes[0].set_ylabel(axis_label("pitch θ", "deg"))
+    mark_level(axes[1], pb.height_max_m, "paper height bound", color="m")
+    mark_level(axes[1], math.sqrt(I0 / E0), "sqrt(I0/E0), straight down")
+    plot_reference(axes[1], first["time"], ref.z)
+    axes[1].set_ylabel(axis_label("height z", "m"))
+    axes[0].legend(fontsize=LEGEND_FONTSIZE)
     axes[1].legend(fontsize=7, ncol=2, loc="lower right")
     figs["compare_pitch_height"] = fig
-    fig, axes = _axes(3, "Illumination centre relative to the car")
+    fig, axes = column_figure(3, "Illumination centre relative to the car", row_height=2.1)
     for k, name in enumerate(names):
         t, off = logs[name]["time"], logs[name]["spot_offset"]
         axes[0].plot(t, off[:, 0], label=name, **_style(k))
         axes[1].plot(t, off[:, 1], label=name, **_style(k))
         axes[2].plot(t, np.maximum(logs[name]["illuminance"], 0.1), label=name, **_style(k))
-    axes[0].axhline(config.task.desired_illumination_distance_m, color="k", ls="--", label="l_d")
-    axes[0].set_ylabel("ahead (m)")
-    axes[1].set_ylabel("left (m)")
-    axes[2].axhline(E0, color="r", ls=":", label="E0")
+    mark_level(axes[0], config.task.desired_illumination_distance_m, "l_d", reference=True)
+    axes[0].set_ylabel(axis_label("ahead", "m"))
+    axes[1].set_ylabel(axis_label("left", "m"))
+    mark_level(axes[2], E0, "E0")
     axes[2].set_yscale("log")
-    axes[2].set_ylabel("E at spot (lx)")
+    axes[2].set_ylabel(axis_label("E at spot", "lx"))
     for ax in (axes[0], axes[2]):
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=LEGEND_FONTSIZE)
     figs["compare_spot"] = fig
-    fig = Figure(figsize=(7, 7), constrained_layout=True)
-    ax = fig.subplots()
-    ax.plot(first["vehicle_pose"][:, 0], first["vehicle_pose"][:, 1], "k--", label="car")
+    fig, ax = top_view("Illumination centre path (top view)")
+    plot_reference(ax, first["vehicle_pose"][:, 0], first["vehicle_pose"][:, 1], label="car")
     for k, name in enumerate(names):
         spot = logs[name]["spot"]
         ax.plot(spot[:, 0], spot[:, 1], label=f"{name}: lit spot", **_style(k))
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title("Illumination centre path (top view)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=LEGEND_FONTSIZE)
     figs["compare_spot_path"] = fig
     return figs
 
@@ -161,24 +155,52 @@ def compare_illumination(
     out_dir: pathlib.Path,
     *,
     duration_s: float | None = None,
-    quiet: bool = False,
 ) -> dict[str, dict]:
     """Run each file into ``out_dir/<name>/`` and write ``comparison.md``/``.json`` and the
     ``compare_*.png`` figures into ``out_dir``; return the metrics by run name."""
     out_dir = pathlib.Path(out_dir)
     results, logs, configs = {}, {}, {}
     for path in scenario_files:
-        spec = load_illumination_file(path)
-        run_dir = out_dir / spec.name
-        results[spec.name] = run_illumination(
-            spec.config, name=spec.name, seed=spec.seed, out_dir=run_dir, quiet=quiet,
-            duration_s=duration_s if duration_s is not None else spec.duration_s,
-        )  # fmt: skip
-        with np.load(run_dir / "log.npz") as data:
-            logs[spec.name] = {k: data[k] for k in data.files}
-        configs[spec.name] = spec.config
+        scenario = load_scenario(path, kind="illumination")
+        run = run_illumination(scenario, out_dir / scenario.name, duration_s=duration_s)
+        results[scenario.name] = run.metrics
+        logs[scenario.name] = run.log
+        configs[scenario.name] = scenario.illumination
     write_text_atomic(out_dir / "comparison.md", markdown_table(results))
     write_json_atomic(out_dir / "comparison.json", results)
-    for name, fig in comparison_figures(logs, configs).items():
-        save_figure_atomic(fig, out_dir / f"{name}.png", dpi=110)
+    figures = comparison_figures(logs, configs)
+    save_figures({f"{name}.png": fig for name, fig in figures.items()}, out_dir)
     return results
+
+
+#: The runs ``tiltquad compare-illumination`` compares by default (shipped scenarios).
+DEFAULT_SCENARIOS = ("illumination_constrained", "illumination_paper_bounds",
+                     "illumination_unconstrained")  # fmt: skip
+
+
+def main(argv: list[str] | None = None, prog: str = "tiltquad compare-illumination") -> int:
+    """``tiltquad compare-illumination``: the constrained, paper-bounds and unconstrained runs
+    side by side in ``--out`` (default ``out/illumination_compare``): comparison.md/.json, the
+    paper-like figures and each run. Exit code 1 when a run did not complete."""
+    import warnings
+
+    from tiltquad_drake.core.cli import OUT_ROOT, OneLineParser, fail, positive_float
+    from tiltquad_drake.core.errors import ConfigError
+
+    parser = OneLineParser(prog=prog, description=main.__doc__.splitlines()[0])
+    parser.add_argument("--out", type=pathlib.Path, default=OUT_ROOT / "illumination_compare")
+    parser.add_argument("--duration", type=positive_float, help="override each run's length (s)")
+    parser.add_argument("--scenarios", nargs="+", default=list(DEFAULT_SCENARIOS),
+                        help="scenario files or shipped names")  # fmt: skip
+    parser.add_argument("--quiet", action="store_true", help="no warnings")
+    args = parser.parse_args(argv)
+    try:
+        with warnings.catch_warnings():
+            if args.quiet:
+                warnings.simplefilter("ignore")
+            results = compare_illumination(args.scenarios, args.out, duration_s=args.duration)
+    except ConfigError as err:
+        return fail(prog, str(err))
+    print((args.out / "comparison.md").read_text())
+    failed = [name for name, m in results.items() if not m["completed"]]
+    return 1 if failed else 0

@@ -17,16 +17,15 @@ import dataclasses
 import json
 import math
 import pathlib
-import time
 import warnings
 from typing import Any
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
 
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
+from tiltquad_drake.core.simulation import simulate
 from tiltquad_drake.core.validation import require_positive
+from tiltquad_drake.core.vehicle import Progress, RunResult
 from tiltquad_drake.illumination.control.linear_model import grid_yaw
 from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, TIMING_FIELDS
 from tiltquad_drake.illumination.control.reference import follow_reference
@@ -38,70 +37,63 @@ from tiltquad_drake.illumination.diagram import (
 from tiltquad_drake.illumination.metrics import compute_metrics
 from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.systems.plant import STATE_NAMES
+from tiltquad_drake.vehicles import Scenario, simulator_settings
 
 #: Module and function a Meshcat scene must provide to be wired in by ``run_illumination``.
 MESHCAT_HOOK = ("tiltquad_drake.illumination.scene.animation", "add_illumination_scene")
 
 
 def run_illumination(
-    config: IlluminationScenario,
-    *,
-    name: str,
-    seed: int,
-    duration_s: float,
+    scenario: Scenario,
     out_dir: pathlib.Path,
-    quiet: bool = False,
-    meshcat: Any = None,
+    *,
+    duration_s: float | None = None,
+    progress: Progress | None = None,
     figures: bool = True,
     replay: bool = True,
-) -> dict:
-    """Simulate ``config`` for ``duration_s`` and write the run's files into ``out_dir``.
+    meshcat: Any = None,
+) -> RunResult:
+    """Simulate ``scenario`` (an ``illumination:`` scenario) and write its files into
+    ``out_dir``.
 
     The run stops early (``completed`` false) if the quadrotor reaches the ground or its state
-    stops being finite. With ``meshcat``, the scene module named in ``MESHCAT_HOOK`` is called
-    as ``add_illumination_scene(builder, systems, meshcat)`` when it exists. ``replay`` writes
-    ``replay.html`` (recorded in ``meshcat``, or a short-lived loopback one). Returns the metrics.
+    stops being finite, or if the simulation raises (the message is ``failure``). With
+    ``meshcat``, the run is shown live. ``replay`` writes ``replay.html`` (recorded in
+    ``meshcat``, or a short-lived loopback one).
     """
+    config = scenario.illumination
     config.validate()
-    require_positive("duration_s", duration_s)
+    duration = scenario.simulation_duration if duration_s is None else duration_s
+    require_positive("duration_s", duration)
     out_dir = pathlib.Path(out_dir)
-    decorate = _meshcat_decorator(meshcat, config.task.min_illuminance_lx)
+    decorate = meshcat_decorator(meshcat, config.task.min_illuminance_lx)
     systems = build_illumination_diagram(config, decorate=decorate)
-    simulator = make_simulator(systems, config)
-    plant_context = systems.plant.GetMyContextFromRoot(simulator.get_mutable_context())
-    failure: list[str] = []
 
-    def monitor(root_context) -> EventStatus:
+    def stop(root_context: Any) -> str | None:
+        plant_context = systems.plant.GetMyContextFromRoot(root_context)
         x = plant_context.get_continuous_state_vector().CopyToVector()
+        t = root_context.get_time()
         if not np.all(np.isfinite(x)):
-            failure.append(f"state not finite at t = {root_context.get_time():.3f} s")
-        elif x[4] <= 0.0:
-            failure.append(f"reached the ground at t = {root_context.get_time():.3f} s")
-        return (
-            EventStatus.ReachedTermination(systems.plant, failure[-1])
-            if failure
-            else (EventStatus.Succeeded())
-        )
+            return f"state not finite at t = {t:.3f} s"
+        return f"reached the ground at t = {t:.3f} s" if x[4] <= 0.0 else None
 
-    simulator.set_monitor(monitor)
-    start = time.perf_counter()
-    simulator.Initialize()
-    for stop in _chunks(duration_s):
-        simulator.AdvanceTo(stop)
-        if failure:
-            break
-        if not quiet:
-            print(f"[{name}] t = {stop:6.2f} s / {duration_s:g} s", flush=True)
-    wall = time.perf_counter() - start
-    log = collect_log(systems, simulator, config)
-    log["completed"] = np.array(not failure)
+    outcome = simulate(
+        systems.diagram,
+        duration_s=duration,
+        settings=simulator_settings(scenario),
+        stop=stop,
+        progress=progress,
+    )
+    failure = outcome.stopped or outcome.failure
+    log = collect_log(systems, outcome.context, config)
+    log["completed"] = np.array(failure is None)
     meta = {
-        "name": name,
+        "name": scenario.name,
         "kind": "illumination",
-        "seed": int(seed),
-        "duration_s": float(duration_s),
+        "seed": int(scenario.random_seed),
+        "duration_s": float(duration),
         "mode": config.mpc.mode,
-        "failure": failure[0] if failure else None,
+        "failure": failure,
         "scenario": dataclasses.asdict(config),
         "state_names": list(STATE_NAMES),
         "stats_fields": list(STATS_FIELDS),
@@ -109,10 +101,11 @@ def run_illumination(
     }
     log["meta"] = np.array(json.dumps(meta, sort_keys=True))
     metrics = compute_metrics(log, config)
+    wall = outcome.wall_time_s
     sim_time = float(log["time"][-1]) if len(log["time"]) else 0.0
     metrics.update(
-        name=name,
-        seed=int(seed),
+        name=scenario.name,
+        seed=int(scenario.random_seed),
         failure=meta["failure"],
         wall_time_s=wall,
         simulated_time_s=sim_time,
@@ -120,35 +113,28 @@ def run_illumination(
     )
     # Wall-clock solve times go to timing.npz so that log.npz is reproducible byte for byte.
     timing = log.pop("timing")
-    write_npz_atomic(out_dir / "log.npz", log)
-    write_npz_atomic(out_dir / "timing.npz", {"time": log["time"], "timing": timing})
-    write_json_atomic(out_dir / "metrics.json", metrics)
+    files = [out_dir / "log.npz", out_dir / "timing.npz", out_dir / "metrics.json"]
+    write_npz_atomic(files[0], log)
+    write_npz_atomic(files[1], {"time": log["time"], "timing": timing})
+    write_json_atomic(files[2], metrics)
     if figures:
         from tiltquad_drake.illumination.plots import save_run_figures
 
-        save_run_figures(log, config, out_dir, title=f"{name} (mode {config.mpc.mode})")
+        title = f"{scenario.name} (mode {config.mpc.mode})"
+        files += save_run_figures(log, config, out_dir, title=title)
     if replay:
         from tiltquad_drake.illumination.scene.animation import publish_illumination_run
 
         publish_illumination_run(meshcat, log, meta, html_path=out_dir / "replay.html")
-    return metrics
-
-
-def make_simulator(systems: IlluminationSystems, config: IlluminationScenario) -> Simulator:
-    """Simulator with the run's integrator settings (RK3, error-controlled to 1e-7, step at
-    most a fifth of the controller period, so the piecewise-constant input is resolved)."""
-    simulator = Simulator(systems.diagram)
-    integrator = simulator.get_mutable_integrator()
-    integrator.set_maximum_step_size(config.mpc.period_s / 5)
-    integrator.set_target_accuracy(1e-7)
-    return simulator
+        files.append(out_dir / "replay.html")
+    return RunResult(log, meta, metrics, files)
 
 
 def collect_log(
-    systems: IlluminationSystems, simulator: Simulator, config: IlluminationScenario
+    systems: IlluminationSystems, context: Any, config: IlluminationScenario
 ) -> dict[str, np.ndarray]:
-    """Logger contents as arrays (N×n; 1-wide signals flattened) plus the follow reference."""
-    context = simulator.get_context()
+    """Logger contents in the root ``context`` as arrays (N×n; 1-wide signals flattened),
+    plus the follow reference."""
     log: dict[str, np.ndarray] = {}
     for key, logger in systems.loggers.items():
         data = logger.FindLog(context)
@@ -173,13 +159,7 @@ def collect_log(
     return log
 
 
-def _chunks(duration_s: float) -> list[float]:
-    """Stop times every simulated second (progress and early stop), ending at ``duration_s``."""
-    stops = list(np.arange(1.0, duration_s, 1.0)) + [duration_s]
-    return [float(s) for s in stops]
-
-
-def _meshcat_decorator(meshcat: Any, min_illuminance_lx: float) -> Decorate | None:
+def meshcat_decorator(meshcat: Any, min_illuminance_lx: float) -> Decorate | None:
     if meshcat is None:
         return None
     import importlib

@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.simulator_settings import SimulatorSettings
 from tiltquad_drake.core.validation import (
     require_choice,
     require_in_range,
@@ -161,6 +162,12 @@ class IlluminationScenario:
 
     def __post_init__(self) -> None:
         self.validate()
+
+    def default_simulator(self) -> SimulatorSettings:
+        """Integrator settings of a scenario without ``simulator:``: RK3, error-controlled to
+        1e-7, steps of at most a fifth of the controller period (the piecewise-constant input
+        is resolved)."""
+        return SimulatorSettings(max_step_size=self.mpc.period_s / 5, accuracy=1e-7)
 
     def validate(self) -> "IlluminationScenario":
         """Validate every part, then the cross-field consistency of the illumination bounds."""

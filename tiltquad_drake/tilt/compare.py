@@ -4,18 +4,15 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from tiltquad_drake.core.io import save_figure_atomic, write_text_atomic  # noqa: E402
-from tiltquad_drake.core.scenario import load_scenario  # noqa: E402
-from tiltquad_drake.tilt import metrics  # noqa: E402
-from tiltquad_drake.tilt.run import RunResult, run_tilt  # noqa: E402
+from tiltquad_drake.core.io import write_text_atomic
+from tiltquad_drake.core.plotting import axis_label, figure_grid, plot_actual, save_figures
+from tiltquad_drake.tilt import metrics
+from tiltquad_drake.tilt.run import RunResult, run_tilt
+from tiltquad_drake.vehicles import load_scenario
 
 SCENARIOS = ("tilt_nominal", "tilt_wind", "tilt_noise")
-DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 
 # (metric key, column label, format); a list value is printed element-wise.
 ROWS = (
@@ -61,7 +58,7 @@ def compare_tilt(
     out_dir = Path(out_dir)
     runs: dict[str, RunResult] = {}
     for name in SCENARIOS:
-        scenario = load_scenario(DIAGRAMS / f"{name}.yaml")
+        scenario = load_scenario(name)
         if solver is not None:
             scenario.tilt.nmpc.solver = solver
             scenario.tilt.nmpc.validate()
@@ -72,15 +69,36 @@ def compare_tilt(
     header = f"# Tilting quadrotor, the report's scenarios (solver: {solver or 'per scenario'})\n\n"
     write_text_atomic(out_dir / "compare.md", header + table)
 
-    fig, ax = plt.subplots(figsize=(9, 4.5))
-    for name, result in runs.items():
-        ax.plot(result.log["time"], metrics.position_error(result.log), lw=1.3, label=name)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("position error ‖p − p_ref‖ [m]")
-    ax.set_title("Position error norm: nominal, constant wind, Gaussian wind (Figs. 8, 14b, 18b)")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    save_figure_atomic(fig, out_dir / "position_errors.png", dpi=110)
-    plt.close(fig)
+    save_figures({"position_errors.png": position_errors_figure(runs)}, out_dir)
     return runs
+
+
+def position_errors_figure(runs: dict[str, RunResult]) -> Figure:
+    """The position error norm of every run over time, one line each."""
+    fig, (ax,) = figure_grid(size=(9.0, 4.5))
+    for name, result in runs.items():
+        plot_actual(ax, result.log["time"], metrics.position_error(result.log), label=name, lw=1.3)
+    ax.set_ylabel(axis_label("position error ‖p − p_ref‖", "m"))
+    ax.set_title("Position error norm: nominal, constant wind, Gaussian wind (Figs. 8, 14b, 18b)")
+    ax.legend()
+    return fig
+
+
+def main(argv: list[str] | None = None, prog: str = "tiltquad compare") -> int:
+    """``tiltquad compare``: the nominal, constant-wind and Gaussian-wind runs side by side in
+    ``--out`` (default ``out/compare``): compare.md, position_errors.png and each run."""
+    from tiltquad_drake.core.cli import OUT_ROOT, OneLineParser, fail, positive_float
+    from tiltquad_drake.core.errors import ConfigError
+    from tiltquad_drake.tilt.control.config import SOLVERS
+
+    parser = OneLineParser(prog=prog, description=main.__doc__.splitlines()[0])
+    parser.add_argument("--solver", choices=SOLVERS, help="override every scenario's solver")
+    parser.add_argument("--out", type=Path, default=OUT_ROOT / "compare")
+    parser.add_argument("--duration", type=positive_float, help="shorten every run (s)")
+    args = parser.parse_args(argv)
+    try:
+        compare_tilt(args.out, solver=args.solver, duration_s=args.duration)
+    except ConfigError as exc:
+        return fail(prog, str(exc))
+    print((args.out / "compare.md").read_text())
+    return 0

@@ -21,9 +21,9 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
 
-from tiltquad_drake.core.scenario import TiltScenario
-from tiltquad_drake.tilt.control.solvers import OcpSolver
+from tiltquad_drake.tilt.control.interface import OcpSolver
 from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
+from tiltquad_drake.tilt.scenario import TiltScenario
 from tiltquad_drake.tilt.systems.aero_effects import AerodynamicEffects
 from tiltquad_drake.tilt.systems.disturbance_observer import ForceDisturbanceObserver
 from tiltquad_drake.tilt.systems.planner import WaypointPlanner

@@ -14,36 +14,22 @@ Outputs in the run folder (each written atomically):
 
 from __future__ import annotations
 
-import dataclasses
-import gc
-import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
 from tiltquad_drake.core.log_format import pack_meta
-from tiltquad_drake.core.scenario import Scenario
+from tiltquad_drake.core.simulation import simulate
+from tiltquad_drake.core.vehicle import Progress, RunResult
 from tiltquad_drake.tilt.diagram import TiltDiagram, build_tilt_diagram
 from tiltquad_drake.tilt.dynamics import hover_state
 from tiltquad_drake.tilt.metrics import tilt_metrics
 from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
 from tiltquad_drake.tilt.systems.safety import CLEARANCE
-
-
-@dataclasses.dataclass
-class RunResult:
-    """What a run produced: the log (incl. ``time``), its metadata, metrics and output files."""
-
-    log: dict[str, np.ndarray]
-    meta: dict[str, Any]
-    metrics: dict[str, Any]
-    files: list[Path]
+from tiltquad_drake.vehicles import Scenario, simulator_settings
 
 
 def initial_state(scenario: Scenario, room: Room = DEFAULT_ROOM) -> np.ndarray:
@@ -65,7 +51,7 @@ def simulate_tilt(
     scenario: Scenario,
     *,
     duration_s: float | None = None,
-    progress: Callable[[float], None] | None = None,
+    progress: Progress | None = None,
     room: Room = DEFAULT_ROOM,
     **build_options: Any,
 ) -> tuple[TiltDiagram, dict[str, np.ndarray], dict[str, Any]]:
@@ -79,59 +65,35 @@ def simulate_tilt(
     """
     tilt = scenario.tilt
     duration = scenario.simulation_duration if duration_s is None else duration_s
-    if not duration > 0:
-        raise ConfigError(f"duration must be > 0 s, got {duration}")
     x0 = initial_state(scenario, room)
     built = build_tilt_diagram(tilt, seed=scenario.random_seed, room=room, **build_options)
-    simulator = Simulator(built.diagram)
-    integrator = simulator.get_mutable_integrator()
-    integrator.set_target_accuracy(tilt.integrator_accuracy)
-    root = simulator.get_mutable_context()
-    built.plant.set_initial_state(root, x0)
-
     collision: dict[str, Any] | None = None
-    next_report = [0.0]
     safety_port = built.safety.GetOutputPort("safety")
 
-    def monitor(context: Any) -> EventStatus:
+    def stop(context: Any) -> str | None:
         nonlocal collision
-        t = context.get_time()
-        if progress is not None and t >= next_report[0]:
-            progress(t)
-            next_report[0] = t + 0.25
         clearance = safety_port.Eval(built.safety.GetMyContextFromRoot(context))[CLEARANCE]
-        if clearance <= 0.0 and collision is None:  # the first contact is recorded either way
-            p = built.plant.GetOutputPort("state").Eval(built.plant.GetMyContextFromRoot(context))
-            collision = {"time": float(t), "obstacle": built.safety.obstacle_at(p[0:3])}
-            if tilt.safety.stop_on_collision:
-                return EventStatus.ReachedTermination(built.safety, f"collision at t = {t:.3f} s")
-        return EventStatus.Succeeded()
+        if clearance > 0.0 or collision is not None:  # the first contact is recorded either way
+            return None
+        t = context.get_time()
+        p = built.plant.GetOutputPort("state").Eval(built.plant.GetMyContextFromRoot(context))
+        collision = {"time": float(t), "obstacle": built.safety.obstacle_at(p[0:3])}
+        return f"collision at t = {t:.3f} s" if tilt.safety.stop_on_collision else None
 
-    simulator.set_monitor(monitor)
-    # A full garbage collection over pydrake's ~10⁵ tracked objects stalls a control step by
-    # ~30 ms; nothing built so far is garbage, so move it out of the collector's reach.
-    gc.collect()
-    gc.freeze()
-    start = time.perf_counter()
-    failure = None
-    try:
-        simulator.Initialize()
-        simulator.AdvanceTo(duration)
-    except (RuntimeError, ValueError, ArithmeticError) as exc:
-        # An integrator failure or a non-finite signal caught by a system's input check: the
-        # run stops here, but what was logged so far is kept and the reason reported.
-        failure = f"{type(exc).__name__} at t = {root.get_time():.3f} s: {exc}".splitlines()[0]
-    finally:
-        gc.unfreeze()
-    wall = time.perf_counter() - start
-    if progress is not None:
-        progress(root.get_time())
-
+    outcome = simulate(
+        built.diagram,
+        duration_s=duration,
+        settings=simulator_settings(scenario),
+        initialize=lambda root: built.plant.set_initial_state(root, x0),
+        stop=stop,
+        progress=progress,
+    )
+    root = outcome.context
     log = _collect_log(built, root)
     facts = {
         "collision": collision,
-        "failure": failure,
-        "wall_time_s": wall,
+        "failure": outcome.failure,
+        "wall_time_s": outcome.wall_time_s,
         "solver_failures": _controller_value(built, root, "failure_count", 0),
         "controller_step_s": np.asarray(
             _controller_value(built, root, "step_times", np.zeros(0)), float
@@ -163,7 +125,7 @@ def run_tilt(
     out_dir: Path,
     *,
     duration_s: float | None = None,
-    progress: Callable[[float], None] | None = None,
+    progress: Progress | None = None,
     figures: bool = True,
     replay: bool = True,
     meshcat: Any = None,

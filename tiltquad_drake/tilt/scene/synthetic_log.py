@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 
 from tiltquad_drake.core.io import write_npz_atomic
-from tiltquad_drake.core.log_format import TILT_SIGNALS, pack_meta
+from tiltquad_drake.core.log_format import pack_meta
 from tiltquad_drake.core.quaternion import quat_from_axis_angle, quat_multiply
+from tiltquad_drake.tilt.contract import LOG_SIGNALS as TILT_SIGNALS
 from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
 
 
@@ -26,7 +27,8 @@ def synthetic_tilt_log(
     collide: bool = False,
     room: Room = DEFAULT_ROOM,
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Signals (every key of :data:`TILT_SIGNALS` plus ``time``) and meta of a made-up flight."""
+    """Signals (every key of :data:`~tiltquad_drake.tilt.contract.LOG_SIGNALS` plus ``time``) and
+    meta of a made-up flight."""
     n = int(round(duration_s / dt_s)) + 1
     t = np.arange(n) * dt_s
     s = t / t[-1]

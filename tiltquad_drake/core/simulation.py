@@ -1,0 +1,106 @@
+"""The one simulation loop both vehicles run: settings, a stop rule, progress, survive errors.
+
+:func:`simulate` builds a ``Simulator`` for a diagram, applies the scenario's
+:class:`~.simulator_settings.SimulatorSettings`, reports progress every 0.25 s of simulated
+time, asks the vehicle's ``stop`` rule at every step whether to end the run (a collision,
+reaching the ground), and turns an exception inside the simulation (an integrator failure, a
+non-finite signal caught by a system's input check) into a ``failure`` message instead of a
+crash, so the caller still writes the log up to that point.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+import time
+from collections.abc import Callable
+
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import Context, Diagram, EventStatus
+
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.simulator_settings import SimulatorSettings
+from tiltquad_drake.core.vehicle import Progress
+
+#: Simulated seconds between two progress reports.
+PROGRESS_EVERY_S = 0.25
+#: Exceptions of a simulation step that end the run with a ``failure`` (not a crash).
+SIMULATION_ERRORS = (RuntimeError, ValueError, ArithmeticError)
+
+
+@dataclasses.dataclass
+class Outcome:
+    """How a simulation ended: its root context, the stop reason, the failure, wall time."""
+
+    simulator: Simulator
+    stopped: str | None  # the stop rule's reason, or None
+    failure: str | None  # "<ExceptionType> at t = … s: message", or None
+    wall_time_s: float
+
+    @property
+    def context(self) -> Context:
+        return self.simulator.get_context()
+
+    @property
+    def time_s(self) -> float:
+        return self.context.get_time()
+
+
+def make_simulator(diagram: Diagram, settings: SimulatorSettings) -> Simulator:
+    """A ``Simulator`` of ``diagram`` with ``settings`` applied."""
+    simulator = Simulator(diagram)
+    settings.apply(simulator)
+    return simulator
+
+
+def simulate(
+    diagram: Diagram,
+    *,
+    duration_s: float,
+    settings: SimulatorSettings,
+    initialize: Callable[[Context], None] | None = None,
+    stop: Callable[[Context], str | None] | None = None,
+    progress: Progress | None = None,
+) -> Outcome:
+    """Simulate ``diagram`` from t = 0 to ``duration_s`` (or until ``stop`` gives a reason).
+
+    ``initialize(root_context)`` sets initial states before the run starts.
+    """
+    if not duration_s > 0:
+        raise ConfigError(f"duration must be > 0 s, got {duration_s}")
+    simulator = make_simulator(diagram, settings)
+    root = simulator.get_mutable_context()
+    if initialize is not None:
+        initialize(root)
+    stopped: list[str] = []
+    next_report = [0.0]
+
+    def monitor(context: Context) -> EventStatus:
+        t = context.get_time()
+        if progress is not None and t >= next_report[0]:
+            progress(t)
+            next_report[0] = t + PROGRESS_EVERY_S
+        reason = None if stop is None else stop(context)
+        if reason is None:
+            return EventStatus.Succeeded()
+        stopped.append(reason)
+        return EventStatus.ReachedTermination(diagram, reason)
+
+    simulator.set_monitor(monitor)
+    # A full garbage collection over pydrake's ~10⁵ tracked objects stalls a control step by
+    # ~30 ms; nothing built so far is garbage, so move it out of the collector's reach.
+    gc.collect()
+    gc.freeze()
+    start = time.perf_counter()
+    failure = None
+    try:
+        simulator.Initialize()
+        simulator.AdvanceTo(duration_s)
+    except SIMULATION_ERRORS as exc:
+        failure = f"{type(exc).__name__} at t = {root.get_time():.3f} s: {exc}".splitlines()[0]
+    finally:
+        gc.unfreeze()
+    wall = time.perf_counter() - start
+    if progress is not None:
+        progress(root.get_time())
+    return Outcome(simulator, stopped[0] if stopped else None, failure, wall)

@@ -1,0 +1,132 @@
+"""The contract every vehicle package implements, and what a run returns.
+
+The command line, campaigns, replay and the diagram renderings never branch on a vehicle's
+name: they look the vehicle up in :mod:`tiltquad_drake.vehicles` and call these methods. A new
+vehicle is a package with one :class:`Vehicle` subclass, registered there.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Called with the simulated time (s) as a run advances.
+Progress = Callable[[float], None]
+
+
+@dataclasses.dataclass
+class RunResult:
+    """What a run produced: the log (with ``time``), its metadata, metrics and output files."""
+
+    log: dict[str, np.ndarray]
+    meta: dict[str, Any]
+    metrics: dict[str, Any]
+    files: list[Path]
+
+
+@dataclasses.dataclass(frozen=True)
+class CampaignColumns:
+    """The vehicle's columns of a campaign's ``results.csv`` and report.
+
+    ``parameters``: columns filled by :meth:`Vehicle.campaign_parameters`. ``results``: column ->
+    (source, dotted key), source ``m`` metrics.json, ``s`` the log summary, ``r`` the record.
+    ``errors``: columns whose distributions the summary reports -> axis label. ``scatter_y``:
+    the error plotted against the varied parameters; ``scatter_groups``: parameter groups that
+    get a scatter figure of their own (figure stem -> columns).
+    """
+
+    parameters: tuple[str, ...]
+    results: Mapping[str, tuple[str, str]]
+    errors: Mapping[str, str]
+    scatter_y: str
+    scatter_groups: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
+
+
+class Vehicle(abc.ABC):
+    """One vehicle: its diagram, run, log checks, campaign and replay.
+
+    Its scenario section (a dataclass in ``<vehicle>/scenario.py``) provides
+    ``default_simulator()``, the integrator settings of a scenario that names none."""
+
+    #: The scenario file's section and the log's ``meta["kind"]`` ("tilt", "illumination").
+    name: str
+    #: The Graphviz renderings kept in ``diagrams/``: rendered name -> scenario file stem.
+    rendered_diagrams: Mapping[str, str] = {}
+    #: The campaign table's vehicle columns.
+    campaign_columns: CampaignColumns
+    #: The vehicle's own ``tiltquad`` subcommands: name -> "module:function(argv, prog)".
+    commands: Mapping[str, str] = {}
+
+    @abc.abstractmethod
+    def build_diagram(self, scenario: Any, *, meshcat: Any = None) -> Any:
+        """The scenario's closed loop; ``.diagram`` is the Drake ``Diagram``."""
+
+    @abc.abstractmethod
+    def run(
+        self,
+        scenario: Any,
+        out_dir: Path,
+        *,
+        duration_s: float | None = None,
+        progress: Progress | None = None,
+        figures: bool = True,
+        replay: bool = True,
+        meshcat: Any = None,
+    ) -> RunResult:
+        """Simulate ``scenario`` and write ``log.npz``, ``timing.npz``, ``metrics.json``, the
+        figures and ``replay.html`` into ``out_dir``. An exception inside the simulation stops
+        the run, not the program: the log and metrics are written up to there, with
+        ``completed: false`` and the reason in ``failure``."""
+
+    @abc.abstractmethod
+    def check_log(self, signals: Mapping[str, np.ndarray], where: str) -> None:
+        """Raise :class:`~tiltquad_drake.core.errors.ConfigError` (prefixed by ``where``) if a
+        loaded log lacks a signal this vehicle's tools read, or has it in the wrong shape."""
+
+    @abc.abstractmethod
+    def summarize_log(
+        self, log: Mapping[str, np.ndarray], timing: Mapping[str, np.ndarray]
+    ) -> dict[str, Any]:
+        """A few numbers of a run's log (and ``timing.npz``) that its metrics lack, kept by a
+        campaign instead of the log itself."""
+
+    @abc.abstractmethod
+    def campaign_parameters(self, scenario: Any, base: Any) -> dict[str, Any]:
+        """The physical values a campaign run varies, as :attr:`campaign_columns` parameters
+        (offsets relative to the campaign's ``base`` scenario)."""
+
+    def campaign_axes(self) -> Mapping[str, Callable[[Any, Any], list]]:
+        """Vehicle-specific campaign axes: name -> builder(value, base) -> list of choices."""
+        return {}
+
+    def campaign_summary(self, ok_rows: list[dict[str, Any]]) -> dict[str, Any]:
+        """Extra entries of a campaign's ``summary.json`` over its finished runs."""
+        return {}
+
+    @abc.abstractmethod
+    def publish(
+        self,
+        meshcat: Any,
+        signals: Mapping[str, np.ndarray],
+        meta: Mapping[str, Any],
+        *,
+        html_path: str | Path | None = None,
+        fps: float | None = None,
+    ) -> Any:
+        """Record a saved log as a Meshcat animation (and ``replay.html`` when ``html_path``)."""
+
+    @abc.abstractmethod
+    def play_live(
+        self,
+        meshcat: Any,
+        signals: Mapping[str, np.ndarray],
+        meta: Mapping[str, Any],
+        *,
+        speed: float = 1.0,
+    ) -> int:
+        """Show a saved log in a live Meshcat at ``speed`` × real time; return frames shown."""

@@ -1,0 +1,129 @@
+"""The ``tilt:`` section of a scenario file: everything a tilting-quadrotor run needs besides
+name, seed, duration and integrator settings (see :mod:`tiltquad_drake.vehicles`)."""
+
+import dataclasses
+import math
+from typing import Self
+
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.simulator_settings import SimulatorSettings
+from tiltquad_drake.core.validation import require_in_range, require_length, require_positive
+from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.safety_config import SafetyConfig
+from tiltquad_drake.tilt.systems.disturbance_observer import ObserverConfig
+from tiltquad_drake.tilt.systems.planner import PlannerParams
+from tiltquad_drake.tilt.systems.sensor_noise import SensorNoiseConfig
+from tiltquad_drake.tilt.systems.wind import WindParams
+
+
+@dataclasses.dataclass
+class AllocatorConfig:
+    """Optional actuator limits of the Voliro allocator (None = unlimited)."""
+
+    max_rotor_speed_squared: float | None = None
+    # Largest tilt away from the thrust-up (hover) orientation α = π (rad), in [0, π].
+    max_tilt_rad: float | None = None
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> Self:
+        if self.max_rotor_speed_squared is not None:
+            require_positive("max_rotor_speed_squared", self.max_rotor_speed_squared)
+        if self.max_tilt_rad is not None:
+            require_in_range("max_tilt_rad", self.max_tilt_rad, 0.0, math.pi)
+        return self
+
+
+@dataclasses.dataclass
+class AeroConfig:
+    """Ground- and ceiling-effect switches of the simulated plant (never in the NMPC model)."""
+
+    ground_effect: bool = True
+    ceiling_effect: bool = True
+    # Cap on the thrust amplification factor; both formulas are singular at the surface.
+    max_factor: float = 2.0
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> Self:
+        if not self.max_factor >= 1.0:
+            raise ConfigError(f"max_factor must be >= 1, got {self.max_factor!r}")
+        return self
+
+
+@dataclasses.dataclass
+class MismatchConfig:
+    """Model mismatch: the simulated plant's parameters scaled, the controller's left nominal.
+
+    ``mass_scale`` and ``inertia_scale`` scale the rigid body, ``thrust_coefficient_scale``
+    the rotors' c_f (and so the real thrust for a commanded rotor speed); the NMPC and the
+    allocator keep the nominal vehicle, as a real controller would.
+    """
+
+    mass_scale: float = 1.0
+    inertia_scale: float = 1.0
+    thrust_coefficient_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> Self:
+        for field in dataclasses.fields(self):
+            require_positive(field.name, getattr(self, field.name))
+        return self
+
+    def apply(self, vehicle: TiltQuadParams) -> TiltQuadParams:
+        """The plant's parameters: ``vehicle`` with the scales applied."""
+        return dataclasses.replace(
+            vehicle,
+            mass_kg=vehicle.mass_kg * self.mass_scale,
+            inertia_diagonal_kg_m2=[v * self.inertia_scale for v in vehicle.inertia_diagonal_kg_m2],
+            inertia_products_kg_m2=[v * self.inertia_scale for v in vehicle.inertia_products_kg_m2],
+            thrust_coefficient=vehicle.thrust_coefficient * self.thrust_coefficient_scale,
+        )
+
+
+@dataclasses.dataclass
+class TiltScenario:
+    """Everything a tilting-quadrotor run needs besides name, seed and duration.
+
+    The scenario's ``random_seed`` seeds the wind (it replaces ``wind.seed``) and the NMPC's
+    ``horizon`` sets the planner's reference horizon, so each has one source of truth.
+    """
+
+    vehicle: TiltQuadParams = dataclasses.field(default_factory=TiltQuadParams)
+    planner: PlannerParams = dataclasses.field(default_factory=PlannerParams)
+    wind: WindParams = dataclasses.field(default_factory=WindParams)
+    nmpc: NmpcConfig = dataclasses.field(default_factory=NmpcConfig)
+    allocator: AllocatorConfig = dataclasses.field(default_factory=AllocatorConfig)
+    aero: AeroConfig = dataclasses.field(default_factory=AeroConfig)
+    safety: SafetyConfig = dataclasses.field(default_factory=SafetyConfig)
+    mismatch: MismatchConfig = dataclasses.field(default_factory=MismatchConfig)
+    sensor_noise: SensorNoiseConfig = dataclasses.field(default_factory=SensorNoiseConfig)
+    disturbance_observer: ObserverConfig = dataclasses.field(default_factory=ObserverConfig)
+    # Initial position (m); None = the first waypoint. Initial attitude is identity, rest zero.
+    initial_position_m: list[float] | None = None
+    # True: a constant hover wrench instead of the NMPC (the open-loop demo).
+    open_loop: bool = False
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def default_simulator(self) -> SimulatorSettings:
+        """Integrator settings of a scenario without ``simulator:``: RK3, error-controlled to
+        1e-6 relative accuracy, steps of at most 0.1 s (the controller's updates bound them)."""
+        return SimulatorSettings(accuracy=1e-6)
+
+    def validate(self) -> Self:
+        if self.initial_position_m is not None:
+            require_length("initial_position_m", self.initial_position_m, 3)
+        if abs(self.planner.sample_period_s - self.nmpc.sample_period_s) > 1e-12:
+            raise ConfigError(
+                "planner.sample_period_s must equal nmpc.sample_period_s (the reference horizon "
+                f"is sampled at the controller period), got {self.planner.sample_period_s} and "
+                f"{self.nmpc.sample_period_s}"
+            )
+        return self
