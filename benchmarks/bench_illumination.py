@@ -29,10 +29,10 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from tiltquad_drake.core.simulation import make_simulator  # noqa: E402
 from tiltquad_drake.illumination.control.linear_model import ModelCache  # noqa: E402
 from tiltquad_drake.illumination.control.mpc import TIMING_FIELDS, make_qp  # noqa: E402
 from tiltquad_drake.illumination.diagram import build_illumination_diagram  # noqa: E402
-from tiltquad_drake.core.simulation import make_simulator  # noqa: E402
 from tiltquad_drake.illumination.run import collect_log  # noqa: E402
 from tiltquad_drake.vehicles import load_scenario  # noqa: E402
 
@@ -124,9 +124,7 @@ def bench_mode(mode: str, duration_s: float | None) -> dict:
         "closed_loop_wall_s": round(wall, 3),
         "real_time_factor": round(duration / wall, 2),
         "warm_vs_cold_replay": replay(spec, recorded),
-        "first_input_error_vs_eps_1e-9": accuracy(spec, recorded)
-        if mode == "exact"
-        else None,
+        "first_input_error_vs_eps_1e-9": accuracy(spec, recorded) if mode == "exact" else None,
     }
 
 

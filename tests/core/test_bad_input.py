@@ -25,10 +25,10 @@ from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import write_npz_atomic
 from tiltquad_drake.core.log_format import load_log, pack_meta
 from tiltquad_drake.tilt.contract import LOG_SIGNALS as TILT_SIGNALS
-from tiltquad_drake.vehicles import parse_scenario
 from tiltquad_drake.tilt.control.interface import STATUS_FAILED, STATUS_FALLBACK
 from tiltquad_drake.tilt.run import initial_state, run_tilt
 from tiltquad_drake.tilt.systems.plant import TiltQuadrotorPlant
+from tiltquad_drake.vehicles import parse_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 HELPERS = Path(__file__).resolve().parents[1] / "helpers"

@@ -21,17 +21,17 @@ from pydrake.math import RigidTransform, RollPitchYaw
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.log_format import load_log
-from tiltquad_drake.illumination.diagram import build_illumination_diagram
 from tiltquad_drake.core.simulation import make_simulator
+from tiltquad_drake.illumination.diagram import build_illumination_diagram
 from tiltquad_drake.illumination.run import run_illumination
-from tiltquad_drake.vehicles import load_scenario
 from tiltquad_drake.illumination.scene.animation import (
     add_illumination_scene,
     publish_illumination_run,
 )
 from tiltquad_drake.illumination.scene.parts import beam_length_m, spot_scale
-from tiltquad_drake.viz.recording import make_meshcat
 from tiltquad_drake.illumination.scene.replay import play_live
+from tiltquad_drake.vehicles import load_scenario
+from tiltquad_drake.viz.recording import make_meshcat
 from tiltquad_drake.viz.replay import main
 
 msgpack = pytest.importorskip("msgpack", reason="msgpack decodes Meshcat's messages")

@@ -15,8 +15,8 @@ from tiltquad_drake.illumination.road import (
     extrapolate_constant_turn,
 )
 from tiltquad_drake.illumination.scenario import IlluminationScenario
-from tiltquad_drake.vehicles import load_scenario
 from tiltquad_drake.illumination.systems.vehicle import GroundVehicle
+from tiltquad_drake.vehicles import load_scenario
 
 DIAGRAMS = pathlib.Path(__file__).resolve().parents[2] / "diagrams"
 

@@ -11,9 +11,9 @@ import pytest
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.log_format import pack_meta
+from tiltquad_drake.tilt.scene.replay import play_live
 from tiltquad_drake.tilt.scene.synthetic_log import synthetic_tilt_log, write_synthetic_log
 from tiltquad_drake.viz.recording import make_meshcat
-from tiltquad_drake.tilt.scene.replay import play_live
 from tiltquad_drake.viz.replay import main
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "replay.py"

@@ -24,7 +24,6 @@ from pydrake.systems.analysis import (
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.validation import require_positive
 
-
 #: The initial step-size target (s) of a new ``Simulator``'s integrator (Drake's default).
 INITIAL_STEP_S = 1e-4
 
