@@ -75,13 +75,6 @@ def write_text_atomic(path: str | os.PathLike[str], text: str) -> None:
         handle.write(text)
 
 
-def save_figure_atomic(fig: Any, path: str | os.PathLike[str], **kwargs: Any) -> None:
-    """Save a matplotlib figure atomically (format from the suffix of ``path``)."""
-    fmt = Path(path).suffix.lstrip(".") or "png"
-    with atomic_open(path, "wb") as handle:
-        fig.savefig(handle, format=fmt, **kwargs)
-
-
 def _json_safe(value: Any) -> Any:
     """Convert NumPy scalars/arrays and non-finite floats into plain JSON values."""
     if isinstance(value, dict):

@@ -18,6 +18,7 @@ term, which equals −ω × Jω: the same thing, kept here in the usual form.
 from __future__ import annotations
 
 import numpy as np
+from pydrake.common.containers import namedview
 
 from tiltquad_drake.core.quaternion import rotation_matrix
 
@@ -27,6 +28,35 @@ POSITION = slice(0, 3)
 VELOCITY = slice(3, 6)
 QUATERNION = slice(6, 10)
 ANGULAR_VELOCITY = slice(10, 13)
+#: The 13 entries of x by name (ω written omega).
+STATE_FIELDS = (
+    "p_x", "p_y", "p_z",
+    "v_x", "v_y", "v_z",
+    "q_w", "q_x", "q_y", "q_z",
+    "omega_x", "omega_y", "omega_z",
+)  # fmt: skip
+
+
+def _group(part: slice, doc: str) -> property:
+    return property(
+        lambda view: view[part], lambda view, value: view.__setitem__(part, value), doc=doc
+    )
+
+
+class TiltState(namedview("TiltStateFields", STATE_FIELDS)):
+    """Named view of a 13-state x: one attribute per entry (``p_z``, ``q_w``, ``omega_x`` …, see
+    :data:`STATE_FIELDS`) and one per group (``position``, ``velocity``, ``quaternion``,
+    ``angular_velocity``).
+
+    The view does not copy: reading gives the array's entries (a group is a NumPy view), writing
+    writes the array. A log's ``state`` or ``reference`` (n × 13) is viewed transposed,
+    ``TiltState(log["state"].T)``: each attribute is then a time series, a group 3 × n (4 × n).
+    """
+
+    position = _group(POSITION, "p (world, m).")
+    velocity = _group(VELOCITY, "v (world, m/s).")
+    quaternion = _group(QUATERNION, "q = [w, x, y, z] (body→world).")
+    angular_velocity = _group(ANGULAR_VELOCITY, "ω (body, rad/s).")
 
 
 def state_derivative(
@@ -78,6 +108,7 @@ def state_derivative(
 def hover_state(position_m: np.ndarray) -> np.ndarray:
     """The 13-state at rest at ``position_m`` with identity attitude."""
     x = np.zeros(STATE_SIZE)
-    x[POSITION] = position_m
-    x[6] = 1.0
+    state = TiltState(x)
+    state.position = position_m
+    state.q_w = 1.0
     return x

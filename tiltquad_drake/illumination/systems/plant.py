@@ -30,6 +30,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from pydrake.common.containers import namedview
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -53,6 +54,16 @@ STATE_NAMES = (
 )
 
 
+class IlluminationState(namedview("IlluminationStateFields", STATE_NAMES)):
+    """Named view of the 12-state χ = [x, ẋ, y, ẏ, z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇] (m, m/s, rad,
+    rad/s): one attribute per entry of :data:`STATE_NAMES` (``z``, ``thetadot`` …).
+
+    The view does not copy (writing an attribute writes the array) and works for any scalar
+    type. A log's ``state`` or ``reference`` (n × 12) is viewed transposed,
+    ``IlluminationState(log["state"].T)``, so that each attribute is a time series.
+    """
+
+
 def _clipped_sqrt(value):
     """sqrt(max(value, 0)) that keeps AutoDiff derivatives finite (zero below 0)."""
     return np.sqrt(value) if value > 0 else 0.0 * value
@@ -66,7 +77,9 @@ def euler_quad_derivatives(
     ixx, iyy, izz = params.inertia_kg_m2
     kdx, kdy, kdz = params.linear_drag_kg_s
     s = -1.0 if params.gyroscopic_sign == "physical" else 1.0
-    phi, theta, psi = x[6], x[8], x[10]
+    # Unpacked in the order of STATE_NAMES (no view here: this runs at every derivative
+    # evaluation, where an IlluminationState per call costs 1.9 µs, +24 %).
+    _, xdot, _, ydot, _, zdot, phi, phidot, theta, thetadot, psi, psidot = x
     cf, sf, ct, st, cp, sp = (
         np.cos(phi),
         np.sin(phi),
@@ -76,13 +89,13 @@ def euler_quad_derivatives(
         np.sin(psi),
     )
     thrust = u[0]
-    xdd = ((cf * st * cp + sf * sp) * thrust - kdx * x[1]) / m
-    ydd = ((cf * st * sp - sf * cp) * thrust - kdy * x[3]) / m
-    zdd = (cf * ct * thrust - kdz * x[5]) / m - g
+    xdd = ((cf * st * cp + sf * sp) * thrust - kdx * xdot) / m
+    ydd = ((cf * st * sp - sf * cp) * thrust - kdy * ydot) / m
+    zdd = (cf * ct * thrust - kdz * zdot) / m - g
     w2 = mix_inv @ u
     omega_g = sum(SPIN_DIRECTIONS[i] * _clipped_sqrt(w2[i]) for i in range(4))
     jr = params.rotor_inertia_kg_m2
-    eta_dot = np.array([x[7], x[9], x[11]])
+    eta_dot = np.array([phidot, thetadot, psidot])
     if params.attitude_kinematics == "paper":
         p, q, r = eta_dot
     else:
@@ -110,7 +123,7 @@ def euler_quad_derivatives(
             (sf * a[1] + cf * a[2]) / ct_safe,
         )
     return np.array(
-        [x[1], xdd, x[3], ydd, x[5], zdd, x[7], eta_dd[0], x[9], eta_dd[1], x[11], eta_dd[2]]
+        [xdot, xdd, ydot, ydd, zdot, zdd, phidot, eta_dd[0], thetadot, eta_dd[1], psidot, eta_dd[2]]
     )
 
 
@@ -119,13 +132,17 @@ def EulerQuadrotorPlant_(T):  # noqa: N802 (Drake's template naming)
     class Impl(LeafSystem_[T]):
         """The paper's quadrotor, 12 continuous states, ENU (see the module docstring).
 
-        .. code-block:: yaml
+        .. pydrake_system::
 
             name: EulerQuadrotorPlant
             input_ports:
-            - u        # [T (N), τx, τy, τz (N·m)], body FLU
+            - u
             output_ports:
-            - state    # χ = [x, ẋ, y, ẏ, z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇] (m, m/s, rad, rad/s)
+            - state
+
+        - ``u`` (4): [T (N), τx, τy, τz (N·m)], thrust and torques in the body frame (FLU).
+        - ``state`` (12): χ = [x, ẋ, y, ẏ, z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇] (m, m/s, rad, rad/s), the
+          continuous state; read it by name with :class:`IlluminationState`.
 
         Args:
             params: vehicle parameters (validated here).
@@ -175,6 +192,7 @@ EulerQuadrotorPlant = EulerQuadrotorPlant_[None]
 def hover_state(position_m: Sequence[float], yaw_rad: float = 0.0) -> np.ndarray:
     """χ at rest, level, at ``position_m`` = [x, y, z] with yaw ``yaw_rad``."""
     x = np.zeros(12)
-    x[[0, 2, 4]] = require_length("position_m", position_m, 3)
-    x[10] = yaw_rad
+    chi = IlluminationState(x)
+    chi.x, chi.y, chi.z = require_length("position_m", position_m, 3)
+    chi.psi = yaw_rad
     return x
