@@ -1,8 +1,8 @@
 # Illumination tracking, constrained (mode 'exact'): a quadrotor follows a car on a straight
 # road heading +y and keeps E >= E0 at the lit spot and the spot within ld_max of the car.
 # Parameters from the paper's table; what the paper leaves open is chosen and explained in
-# tiltquad_drake/illumination/{params,config}.py. The three illumination_*.yaml files differ
-# only in mpc.mode (and name). Run: python scripts/compare_illumination.py
+# docs/sources.md and tiltquad_drake/illumination/{params,scenario}.py. The three illumination_*.yaml files differ
+# only in mpc.mode (and name). Run: tiltquad compare-illumination
 name: illumination_constrained
 random_seed: 0            # nothing is random here; recorded for the campaign tools
 simulation_duration: 15.0 # s
@@ -15,7 +15,7 @@ illumination:
     rotor_inertia_kg_m2: 1.29e-4
     thrust_coefficient_n_s2: 3.1e-5      # b
     drag_coefficient_n_m_s2: 7.5e-6      # d, as printed (d/b = 0.24 m, see params.py)
-    linear_drag_kg_s: [0.25, 0.25, 0.25] # not in the paper: REFERENCE prototype value
+    linear_drag_kg_s: [0.25, 0.25, 0.25] # not in the paper: chosen here (docs/sources.md)
     attitude_kinematics: paper           # Euler rates = body rates, as the paper's model
     gyroscopic_sign: physical            # the paper's sign contradicts its yaw mix
   lamp:

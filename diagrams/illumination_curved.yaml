@@ -1,7 +1,7 @@
 # Illumination tracking on a curved road (mode 'exact'): 40 m straight, a 90 deg left arc of
 # radius 30 m, a 90 deg right arc of radius 30 m, then straight; otherwise as the constrained run.
 # Parameters from the paper's table; what the paper leaves open is chosen and explained in
-# tiltquad_drake/illumination/{params,config}.py.
+# docs/sources.md and tiltquad_drake/illumination/{params,scenario}.py.
 name: illumination_curved
 random_seed: 0            # nothing is random here; recorded for the campaign tools
 simulation_duration: 30.0 # s
@@ -14,7 +14,7 @@ illumination:
     rotor_inertia_kg_m2: 1.29e-4
     thrust_coefficient_n_s2: 3.1e-5      # b
     drag_coefficient_n_m_s2: 7.5e-6      # d, as printed (d/b = 0.24 m, see params.py)
-    linear_drag_kg_s: [0.25, 0.25, 0.25] # not in the paper: REFERENCE prototype value
+    linear_drag_kg_s: [0.25, 0.25, 0.25] # not in the paper: chosen here (docs/sources.md)
     attitude_kinematics: paper           # Euler rates = body rates, as the paper's model
     gyroscopic_sign: physical            # the paper's sign contradicts its yaw mix
   lamp:

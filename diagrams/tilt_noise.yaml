@@ -19,8 +19,8 @@ tilt:
       - [6.5, 8.5, 3.75]
       - [9.0, 9.0, 1.0]
   wind: {mode: gaussian, sigma_n: 0.2, period_s: 0.025}
-  # Input cost about the hover wrench, not zero (REFERENCE: "a hover-centred input target is a
-  # sensible documented option"): the reference code's zero target leaves a steady thrust
-  # deficit, and with it the constant-wind peak error is 10.5 cm instead of 9.5 cm (> 10 cm).
-  # Run with --input-target zero for the reference code's behaviour.
+  # Input cost about the hover wrench, not zero (docs/corrections.md): the authors' code's zero
+  # target leaves a steady thrust deficit, and with it the constant-wind peak error is 10.5 cm
+  # instead of 9.5 cm (> 10 cm).
+  # Run with --input-target zero for the authors' code's behaviour.
   nmpc: {solver: snopt, input_target: hover}

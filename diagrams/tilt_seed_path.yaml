@@ -8,8 +8,8 @@ random_seed: 0
 simulation_duration: 25.0
 tilt:
   wind: {mode: none}
-  # Input cost about the hover wrench, not zero (REFERENCE: "a hover-centred input target is a
-  # sensible documented option"): the reference code's zero target leaves a steady thrust
-  # deficit, and with it the constant-wind peak error is 10.5 cm instead of 9.5 cm (> 10 cm).
-  # Run with --input-target zero for the reference code's behaviour.
+  # Input cost about the hover wrench, not zero (docs/corrections.md): the authors' code's zero
+  # target leaves a steady thrust deficit, and with it the constant-wind peak error is 10.5 cm
+  # instead of 9.5 cm (> 10 cm).
+  # Run with --input-target zero for the authors' code's behaviour.
   nmpc: {solver: snopt, input_target: hover}

@@ -176,7 +176,7 @@ def test_recording_frames_and_poses_match_log(meshcat, tmp_path, fps) -> None:
     alert = {k["time"]: k["value"] for k in anim["/tiltquad/drone/alert"][".visible"]}
     shown = [alert[max(t for t in alert if t <= f)] for f in range(expected_frames)]
     assert shown == near.tolist()
-    assert all(".color" not in tracks for tracks in anim.values())  # issue 20879: not playable
+    assert all(".color" not in tracks for tracks in anim.values())  # Drake #20879: not playable
 
 
 def test_collision_is_marked_from_its_time(meshcat, tmp_path) -> None:

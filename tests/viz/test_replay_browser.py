@@ -3,7 +3,7 @@
 Checks what a person would see: the page loads without console errors, the Meshcat scene tree
 holds the room and the drone, the animation has one frame per log sample and the log's
 duration, the drone turns red exactly while the near-surface flag is set (the visibility
-workaround for Drake issue 20879, played by the real viewer), the HUD follows the clock, and a
+workaround for Drake #20879, played by the real viewer), the HUD follows the clock, and a
 screenshot (saved to ``test-artifacts/replay_browser.png``) is not blank.
 """
 

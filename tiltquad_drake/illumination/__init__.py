@@ -1,7 +1,7 @@
 """Illumination tracking: a conventional quadrotor follows a car and lights the road ahead.
 
-After "Model predictive control for quadrotor UAV tracking and illumination" (see
-``shared/seeds/illumination_tracking_mpc_paper.txt``). Data flow, one module per concept::
+After the paper on linear MPC for quadrotor tracking and illumination (``docs/sources.md``).
+Data flow, one module per concept::
 
     GroundVehicle ──pose, velocity──> IlluminationMpc ──u──> EulerQuadrotorPlant ──state──┐
        (road.py)                       (linear_model, reference,      (rotor_mix)          │

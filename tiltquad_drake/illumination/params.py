@@ -29,8 +29,8 @@ GYROSCOPIC_SIGNS = ("physical", "paper")
 class QuadrotorParams:
     """Rigid body, rotors and drag of the conventional quadrotor (SI units).
 
-    ``linear_drag_kg_s`` (k_dx, k_dy, k_dz) is not given by the paper. 0.25 kg/s per axis is the
-    REFERENCE prototype's value: at 5 m/s it costs 1.25 N, a 5.2° cruise tilt for 1.4 kg, which is
+    ``linear_drag_kg_s`` (k_dx, k_dy, k_dz) is not given by the paper. 0.25 kg/s per axis is chosen
+    here (``docs/sources.md``): at 5 m/s it costs 1.25 N, a 5.2° cruise tilt for 1.4 kg, which is
     what a small quadrotor with a payload shows; the linear model's A_x = −k_dx/m then has a 5.6 s
     time constant.
 

@@ -1,4 +1,4 @@
-"""The indoor room of REFERENCE.md as data, with signed distances for clearance checks.
+"""The indoor room of the report and its authors' code (``docs/sources.md``) as data, with signed distances for clearance checks.
 
 One source of truth for the planner's clearance report, the collision monitor and the Meshcat
 scene. World frame ENU, metres, z up.
@@ -17,7 +17,7 @@ Geometry (defaults, :meth:`Room.default`):
 - target [9, 9, 1].
 
 The drone's collision shape is a vertical cylinder of horizontal radius r and half-height h
-centred at p (default r = 0.28 m, h = 0.05 m, issue 3). Its clearance to a box is exact: the
+centred at p (default r = 0.28 m, h = 0.05 m, the authors' code). Its clearance to a box is exact: the
 Minkowski sum of a box and a vertical cylinder is (rectangle ⊕ disc) × interval, whose signed
 distance separates into a horizontal part a = sdf_rect(p_xy) − r and a vertical part
 b = |p_z − c_z| − (half_z + h). For a zero-thickness vertical wall, clearance ≤ 0 exactly when the
@@ -178,7 +178,7 @@ class Room:
 
     @classmethod
     def default(cls) -> Self:
-        """The room of REFERENCE.md."""
+        """The room of the report (10 × 10 × 4 m, walls 1–4, the window wall)."""
         return cls()
 
     # ---- data for viewers -------------------------------------------------------------------
@@ -323,7 +323,7 @@ class Room:
         lateral_margin_m: float = NEAR_LATERAL_M,
         vertical_margin_m: float = NEAR_VERTICAL_M,
     ) -> np.ndarray | bool:
-        """The safety-colouring flag of REFERENCE.md, for the drone's centre.
+        """The safety-colouring flag of the authors' code, for the drone's centre.
 
         True when the centre is closer (strictly) than ``vertical_margin_m`` to floor or
         ceiling, or than ``lateral_margin_m`` to an outer or interior wall (Euclidean distance to
@@ -375,4 +375,4 @@ def near_surface_from_distances(
 
 
 DEFAULT_ROOM = Room.default()
-"""The room of REFERENCE.md."""
+"""The room of the report (10 × 10 × 4 m, walls 1–4, the window wall)."""
