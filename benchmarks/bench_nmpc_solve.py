@@ -95,10 +95,11 @@ def replay(name: str, states: list, previous: list) -> tuple[list, list, list, n
     warm = initial_plan(data, states[0], previous[0])
     wall, cpu, evals, inputs, failures = [], [], [], [], 0
     for step, (x0, u_prev) in enumerate(zip(states, previous, strict=True)):
-        c0 = time.process_time()
-        r = solver.solve(x0, reference(step, data.horizon), u_prev, *warm)
+        refs = reference(step, data.horizon)
+        c0, w0 = time.process_time(), time.perf_counter()
+        r = solver.solve(x0, refs, u_prev, *warm)
+        wall.append(time.perf_counter() - w0)
         cpu.append(time.process_time() - c0)
-        wall.append(r.solve_time_s)
         evals.append(r.iterations)
         failures += not r.success
         inputs.append(r.inputs[0])

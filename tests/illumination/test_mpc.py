@@ -22,8 +22,7 @@ from tiltquad_drake.illumination.control.linear_model import (
     discretize_zoh,
     linearize_at_hover,
 )
-from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, IlluminationMpc
-from tiltquad_drake.illumination.control.qp import CondensedQp
+from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, IlluminationMpc, MpcQp
 from tiltquad_drake.illumination.control.reference import follow_reference
 from tiltquad_drake.illumination.scenario import IlluminationScenario
 
@@ -179,11 +178,11 @@ def test_qp_without_active_rows_is_the_least_squares_solution():
     L = rng.normal(size=(8, 8))
     H = L @ L.T + np.diag([1, 1e3, 1e3, 10, 1, 1e3, 1e3, 10])  # badly scaled, as the MPC's
     f = rng.normal(size=8)
-    qp = CondensedQp(num_du=8, num_inputs=4, num_state_rows=0, num_families=1, soft=True,
-                     slack_weight=1e4, max_iter=4000, eps=1e-7)  # fmt: skip
+    qp = MpcQp(num_du=8, num_inputs=4, num_state_rows=0, num_families=1, soft=True,
+               slack_weight=1e4, max_iter=4000, eps=1e-7)  # fmt: skip
     sol = qp.solve(H, f, np.full(8, -1e3), np.full(8, 1e3), None, None, np.zeros(8))
-    assert sol.success
-    np.testing.assert_allclose(sol.du, -np.linalg.solve(H, f), rtol=1e-4, atol=1e-6)
+    assert sol.success and sol.z.shape == (8,)  # no state rows: no slack
+    np.testing.assert_allclose(sol.z, -np.linalg.solve(H, f), rtol=1e-4, atol=1e-6)
 
 
 def mpc_step(mpc, x, pose=(0.0, 0.0, 0.0, YAW)):
@@ -271,3 +270,20 @@ def test_non_finite_measurement_holds_the_input_and_counts_a_fallback():
     np.testing.assert_array_equal(mpc.GetOutputPort("u").Eval(context), u_before)
     assert stats[STATS_FIELDS.index("fallback")] == 1.0
     assert stats[STATS_FIELDS.index("failures")] == 1.0
+
+
+def test_raising_qp_falls_back_and_is_counted(monkeypatch):
+    config = IlluminationScenario()
+    mpc = make_mpc(config)
+
+    def crash(*args):
+        raise RuntimeError("QP solver crashed")
+
+    monkeypatch.setattr(mpc._qp, "solve", crash)
+    _, _, stats = mpc_step(mpc, start(2.0, -3.0, 4.5))
+    assert stats["softened"] == 1 and stats["fallback"] == 0  # the soft copy took over
+    monkeypatch.setattr(mpc._qp_soft, "solve", crash)
+    before, after, stats = mpc_step(mpc, start(2.0, -3.0, 4.5))
+    assert stats["fallback"] == 1 and stats["failures"] == 1
+    assert math.isnan(stats["osqp_status"]) and math.isnan(stats["cost"])
+    np.testing.assert_array_equal(after, before)  # empty plan: u held (hover)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
-from tiltquad_drake.tilt.control import solvers
+from tiltquad_drake.tilt.control import factory, interface
 from tiltquad_drake.tilt.control.config import NmpcConfig
 from tiltquad_drake.tilt.control.model import rk4_step
 from tiltquad_drake.tilt.control.nlp_solver import NlpSolver
@@ -20,7 +20,7 @@ N = 5
 NLP = ["snopt", "ipopt"]
 
 
-def solve_from_rest(solver: NlpSolver, x0: np.ndarray, ref: np.ndarray) -> solvers.SolveResult:
+def solve_from_rest(solver: NlpSolver, x0: np.ndarray, ref: np.ndarray) -> interface.SolveResult:
     data = OcpData.from_config(NmpcConfig(), PARAMS)
     u, x = initial_plan(data, x0, HOVER)
     return solver.solve(x0, np.tile(ref, (N, 1)), HOVER, u, x)
@@ -56,7 +56,7 @@ def test_defect_jacobian_matches_finite_differences_and_chain_rule() -> None:
 def test_hover_target_at_rest_commands_the_hover_wrench(hover_solver: NlpSolver) -> None:
     x0 = hover_state([2.0, 2.0, 1.5])
     result = solve_from_rest(hover_solver, x0, x0)
-    assert result.success and result.status == solvers.STATUS_SUCCESS
+    assert result.success and result.status == interface.STATUS_SUCCESS
     np.testing.assert_allclose(result.inputs, np.tile(HOVER, (N, 1)), atol=1e-6)
     assert abs(result.cost) < 1e-8
 
@@ -109,22 +109,26 @@ def test_failures_are_results_not_exceptions(name: str) -> None:
     x0 = hover_state([2.0, 2.0, 1.5])
     ref = hover_state([3.0, 2.0, 1.5])
     r = solve_from_rest(NlpSolver(NmpcConfig(solver=name, max_iterations=0), PARAMS), x0, ref)
-    assert not r.success and r.status == solvers.STATUS_FAILED
+    assert not r.success and r.status == interface.STATUS_FAILED
     assert r.inputs.shape == (N, 6) and r.states.shape == (N + 1, 13)
 
     r = solve_from_rest(NlpSolver(NmpcConfig(solver=name, max_iterations=1), PARAMS), x0, ref)
-    assert not r.success and r.status == solvers.STATUS_FAILED  # iteration limit
+    assert not r.success and r.status == interface.STATUS_FAILED  # iteration limit
 
+    # The limit is passed on to the solver: IPOPT stops; SNOPT reads its clock too rarely to stop
+    # a 7-evaluation solve. Calling the step a time-out is the controller's decision (test_nmpc).
     r = solve_from_rest(NlpSolver(NmpcConfig(solver=name, time_limit_s=1e-6), PARAMS), x0, ref)
-    assert not r.success and r.status == solvers.STATUS_TIME_LIMIT
+    stopped = name == "ipopt"
+    assert bool(r.success) is not stopped
+    assert r.status == (interface.STATUS_FAILED if stopped else interface.STATUS_SUCCESS)
 
     bad = x0.copy()
     bad[4] = np.nan
     r = solve_from_rest(NlpSolver(NmpcConfig(solver=name), PARAMS), bad, ref)
-    assert not r.success and r.status == solvers.STATUS_FAILED
+    assert not r.success and r.status == interface.STATUS_FAILED
 
 
-def test_solver_exception_is_reported(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_solver_exception_propagates_to_the_controller(monkeypatch: pytest.MonkeyPatch) -> None:
     solver = NlpSolver(NmpcConfig(), PARAMS)
 
     class Broken:
@@ -133,8 +137,8 @@ def test_solver_exception_is_reported(monkeypatch: pytest.MonkeyPatch) -> None:
 
     monkeypatch.setattr(solver, "_solver", Broken())
     x0 = hover_state([2.0, 2.0, 1.5])
-    r = solve_from_rest(solver, x0, x0)
-    assert not r.success and r.status == solvers.STATUS_EXCEPTION
+    with pytest.raises(RuntimeError, match="solver crashed"):
+        solve_from_rest(solver, x0, x0)
 
 
 def test_program_is_built_once() -> None:
@@ -146,4 +150,4 @@ def test_program_is_built_once() -> None:
         solve_from_rest(solver, x0, hover_state([2.0 + dx, 2.0, 1.5]))
     assert (prog.num_vars(), len(prog.GetAllCosts()), len(prog.GetAllConstraints())) == sizes
     assert sizes == (N * 19, 2, 2)
-    assert solvers.make_solver(NmpcConfig(solver="ipopt"), PARAMS).program is not prog
+    assert factory.make_solver(NmpcConfig(solver="ipopt"), PARAMS).program is not prog

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from tiltquad_drake.tilt.control import solvers
+from tiltquad_drake.tilt.control import interface
 from tiltquad_drake.tilt.control.config import NmpcConfig
 from tiltquad_drake.tilt.control.nmpc import TiltQuadNmpc
 from tiltquad_drake.tilt.dynamics import hover_state
@@ -75,7 +77,7 @@ def test_hover_target_at_rest_commands_hover(name: str) -> None:
     ctx = sim.get_context()
     np.testing.assert_allclose(system.GetOutputPort("wrench").Eval(ctx), HOVER, atol=1e-6)
     stats = system.GetOutputPort("solver_stats").Eval(ctx)
-    assert stats[1] == solvers.STATUS_SUCCESS and 0 < stats[0] < 1.0
+    assert stats[1] == interface.STATUS_SUCCESS and 0 < stats[0] < 1.0
     assert system.solve_count(ctx) == 2 and system.failure_count(ctx) == 0
     times = system.step_times(ctx)
     assert (
@@ -121,12 +123,12 @@ def test_forced_failures_fall_back_along_the_plan_then_hover() -> None:
         run_updates(sim, step + 1)
         expected = plan[step] if step < N else HOVER
         np.testing.assert_array_equal(system.GetOutputPort("wrench").Eval(ctx), expected)
-        assert system.GetOutputPort("solver_stats").Eval(ctx)[1] == solvers.STATUS_FAILED
+        assert system.GetOutputPort("solver_stats").Eval(ctx)[1] == interface.STATUS_FAILED
         assert system.consecutive_fallbacks(ctx) == step
     assert system.failure_count(ctx) == 7 and system.solve_count(ctx) == 1
     run_updates(sim, 9)  # the solver is back
     assert system.consecutive_fallbacks(ctx) == 0 and system.solve_count(ctx) == 2
-    assert system.GetOutputPort("solver_stats").Eval(ctx)[1] == solvers.STATUS_SUCCESS
+    assert system.GetOutputPort("solver_stats").Eval(ctx)[1] == interface.STATUS_SUCCESS
 
 
 def test_iteration_limit_zero_fails_cleanly_and_holds_hover() -> None:
@@ -135,7 +137,10 @@ def test_iteration_limit_zero_fails_cleanly_and_holds_hover() -> None:
     ctx = sim.get_context()
     np.testing.assert_array_equal(system.GetOutputPort("wrench").Eval(ctx), HOVER)
     assert system.failure_count(ctx) == 3 and system.solve_count(ctx) == 3
-    assert system.GetOutputPort("solver_stats").Eval(ctx)[1] == solvers.STATUS_FAILED
+    assert system.GetOutputPort("solver_stats").Eval(ctx)[1] == interface.STATUS_FAILED
+
+
+SLOW_S = 0.3  # wall time of a "slow" scripted solve, over the 0.2 s limit of the tests
 
 
 class ScriptedSolver:
@@ -152,17 +157,20 @@ class ScriptedSolver:
         )
         if outcome == "raise":
             raise RuntimeError("solver crashed")
+        if outcome == "slow":
+            time.sleep(SLOW_S)
         inputs = 100.0 * len(self.calls) + np.arange(N * 6, dtype=float).reshape(N, 6)
+        if outcome == "nan":  # reports success with a non-finite plan
+            inputs[2] = np.nan
         states = np.tile(x0, (N + 1, 1))
-        ok = outcome in ("ok", "slow")
-        status = solvers.STATUS_SUCCESS if ok else solvers.STATUS_FAILED
-        seconds = 1.0 if outcome == "slow" else 1e-3
-        return solvers.SolveResult(ok, status, inputs, states, 7.0, 3, seconds)
+        ok = outcome in ("ok", "slow", "nan")
+        status = interface.STATUS_SUCCESS if ok else interface.STATUS_FAILED
+        return interface.SolveResult(ok, status, inputs, states, 7.0, 3)
 
 
 def test_fallback_statuses_previous_input_and_warm_start() -> None:
     stub = ScriptedSolver(["ok", "raise", "slow", "fail", "ok"])
-    config = NmpcConfig(time_limit_s=0.5)
+    config = NmpcConfig(time_limit_s=0.2)
     system, sim = controller(config, AT_REST, AT_REST, solver=stub)
     ctx = sim.get_context()
     statuses = []
@@ -170,11 +178,11 @@ def test_fallback_statuses_previous_input_and_warm_start() -> None:
         run_updates(sim, step + 1)
         statuses.append(system.GetOutputPort("solver_stats").Eval(ctx)[1])
     assert statuses == [
-        solvers.STATUS_SUCCESS,
-        solvers.STATUS_EXCEPTION,
-        solvers.STATUS_TIME_LIMIT,
-        solvers.STATUS_FAILED,
-        solvers.STATUS_SUCCESS,
+        interface.STATUS_SUCCESS,
+        interface.STATUS_EXCEPTION,
+        interface.STATUS_TIME_LIMIT,
+        interface.STATUS_FAILED,
+        interface.STATUS_SUCCESS,
     ]
     first_plan = 100.0 + np.arange(N * 6).reshape(N, 6)
     np.testing.assert_array_equal(stub.calls[0]["previous"], HOVER)
@@ -197,5 +205,50 @@ def test_nan_input_skips_the_solver_and_falls_back(port: int) -> None:
     assert len(stub.calls) == 1 and system.solve_count(ctx) == 1
     assert system.failure_count(ctx) == 1
     stats = system.GetOutputPort("solver_stats").Eval(ctx)
-    assert stats[1] == solvers.STATUS_FALLBACK
+    assert stats[1] == interface.STATUS_FALLBACK
     np.testing.assert_array_equal(system.GetOutputPort("wrench").Eval(ctx), 106.0 + np.arange(6))
+
+
+def test_non_finite_plan_counts_as_failed_and_falls_back() -> None:
+    stub = ScriptedSolver(["ok", "nan"])
+    system, sim = controller(NmpcConfig(), AT_REST, AT_REST, solver=stub)
+    ctx = sim.get_context()
+    run_updates(sim, 2)
+    assert system.GetOutputPort("solver_stats").Eval(ctx)[1] == interface.STATUS_FAILED
+    np.testing.assert_array_equal(system.GetOutputPort("wrench").Eval(ctx), 106.0 + np.arange(6))
+    assert np.isfinite(system.planned_inputs(ctx)).all()  # the NaN plan was not stored
+    assert system.failure_count(ctx) == 1 and system.solve_count(ctx) == 2
+
+
+@pytest.mark.parametrize("name", ["snopt", "rti"])
+def test_time_limit_is_applied_by_the_controller(name: str) -> None:
+    config = NmpcConfig(solver=name, time_limit_s=1e-9)
+    system, sim = controller(config, AT_REST, hover_state([2.5, 2.0, 1.5]))
+    ctx = sim.get_context()
+    run_updates(sim, 2)
+    stats = system.GetOutputPort("solver_stats").Eval(ctx)
+    assert stats[1] == interface.STATUS_TIME_LIMIT and stats[0] > 1e-9
+    np.testing.assert_array_equal(system.GetOutputPort("wrench").Eval(ctx), HOVER)  # no plan
+    assert system.failure_count(ctx) == 2 and system.solve_count(ctx) == 2
+
+
+def test_back_end_exception_is_caught_by_the_controller(monkeypatch: pytest.MonkeyPatch) -> None:
+    from tiltquad_drake.tilt.control.rti_solver import RtiSolver
+
+    config = NmpcConfig(solver="rti", rti_qp_solver="osqp")
+    back_end = RtiSolver(config, PARAMS)
+    system, sim = controller(config, AT_REST, hover_state([2.5, 2.0, 1.5]), solver=back_end)
+    ctx = sim.get_context()
+    run_updates(sim, 1)
+    plan = system.planned_inputs(ctx)
+
+    def crash(*args: object) -> None:
+        raise RuntimeError("QP solver crashed")
+
+    monkeypatch.setattr(back_end._program, "solve", crash)
+    run_updates(sim, 3)
+    stats = system.GetOutputPort("solver_stats").Eval(ctx)
+    assert stats[1] == interface.STATUS_EXCEPTION
+    np.testing.assert_array_equal(system.GetOutputPort("wrench").Eval(ctx), plan[2])
+    assert system.failure_count(ctx) == 2 and system.solve_count(ctx) == 3
+    assert back_end.path_counts["failed"] == 2  # the back end counts the calls that raised

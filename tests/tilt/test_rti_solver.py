@@ -8,15 +8,10 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
 from tiltquad_drake.tilt.control import condensed_qp as cq
 from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.control.interface import STATUS_FAILED, STATUS_SUCCESS
 from tiltquad_drake.tilt.control.model import NU, NX, rk4_step, rk4_step_jacobians
 from tiltquad_drake.tilt.control.ocp import OcpData, evaluate_cost, initial_plan
 from tiltquad_drake.tilt.control.rti_solver import RtiSolver
-from tiltquad_drake.tilt.control.solvers import (
-    STATUS_EXCEPTION,
-    STATUS_FAILED,
-    STATUS_SUCCESS,
-    STATUS_TIME_LIMIT,
-)
 from tiltquad_drake.tilt.params import TiltQuadParams
 
 N = 5
@@ -332,7 +327,7 @@ def test_back_ends_agree(params: TiltQuadParams, low: bool) -> None:
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_failures_are_reported_not_raised(params: TiltQuadParams, backend: str) -> None:
+def test_numerical_failures_are_reported(params: TiltQuadParams, backend: str) -> None:
     x0, refs, u_prev = step_problem(params, low=False)
     solver = make_solver(params, backend)
     U, X = initial_plan(solver.data, x0, u_prev)
@@ -341,15 +336,15 @@ def test_failures_are_reported_not_raised(params: TiltQuadParams, backend: str) 
     res = solver.solve(bad, refs, u_prev, U, X)
     assert not res.success and res.status == STATUS_FAILED
     np.testing.assert_array_equal(res.inputs, U)  # the warm start comes back
-    res = solver.solve(x0, refs[:2], u_prev, U, X)  # wrong shape: caught
-    assert not res.success and res.status == STATUS_EXCEPTION
-    assert "shapes" in solver.last_error
-    assert solver.path_counts["failed"] == 2
+    with pytest.raises(ValueError, match="shapes"):  # a wrong shape raises (the NMPC catches it)
+        solver.solve(x0, refs[:2], u_prev, U, X)
+    assert solver.path_counts["failed"] == 2 and solver.last_path == "failed"
 
     forced = make_solver(params, backend, max_iterations=0)
     assert forced.solve(x0, refs, u_prev, U, X).status == STATUS_FAILED
+    # The time limit is the controller's (test_nmpc): the back end solves regardless.
     slow = make_solver(params, backend, time_limit_s=1e-9)
-    assert slow.solve(x0, refs, u_prev, U, X).status == STATUS_TIME_LIMIT
+    assert slow.solve(x0, refs, u_prev, U, X).status == STATUS_SUCCESS
 
     config = NmpcConfig(solver="rti", rti_qp_solver=backend)
     config.position_lower_m = [0.0, 0.0, 3.0]  # mutated after validation: lower > upper

@@ -1,68 +1,130 @@
-"""The condensed RTI QP as a Drake ``MathematicalProgram``, built once and updated in place.
+"""A convex QP as a Drake ``MathematicalProgram``, built once and updated in place.
 
-Used as the QP back end for ``rti_qp_solver`` 'osqp' and 'clarabel', and as the fallback of the
-'condensed' exact solver. The program has only the N·6 input increments as variables and the
-position bounds as 3N linear rows: the condensed form is about twice as fast through OSQP as the
-sparse multiple-shooting form (REFERENCE.md: 0.45–0.5 ms per step), because Drake sets OSQP up
-afresh on every ``Solve`` and the setup cost grows with the number of variables and rows.
+Both controllers solve one small dense QP per control step through :class:`QpProgram`: the
+tilting quadrotor's RTI back end (its condensed QP, for ``rti_qp_solver`` 'osqp' and
+'clarabel' and as the fallback of the 'condensed' exact solver) and ``IlluminationMpc``. The
+structure — the variables, one quadratic cost, blocks of linear rows, z ≥ 0 on trailing
+variables — is fixed when the program is built; each solve only updates numbers: the cost and
+each row block (``UpdateCoefficients``: matrix and bounds) and the initial guess.
+
+Drake 1.51's ``OsqpSolver`` sets OSQP up afresh on every ``Solve`` (its workspace is not kept),
+so only the primal initial guess carries over (no dual warm start, no cached factorisation),
+and the setup cost grows with the number of variables and rows: the condensed form, with only
+the input increments as variables, is about twice as fast through OSQP as the sparse
+multiple-shooting form (0.45–0.5 ms per step for the tilting quadrotor's NMPC). OSQP's solution
+polishing is always off: Drake's wrapper rejects the pre-1.0 option name 'polish', and with
+'polishing' on OSQP prints a line to stdout on every solve without active rows (even with
+verbose off).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import time
+from collections.abc import Mapping, Sequence
+
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
+QP_SOLVERS = ("osqp", "clarabel")
 
-class CondensedQpProgram:
-    """min ½ δUᵀ H δU + gᵀ δU s.t. lower ≤ C δU ≤ upper, solved by OSQP or Clarabel.
 
-    ``tolerance`` sets OSQP's eps_abs/eps_rel (its default 1e-3 is too coarse for an NMPC whose
-    cost gradients are ~1e-2); Clarabel keeps its own defaults (1e-8). OSQP's solution
-    polishing is off: Drake's wrapper rejects the pre-1.0 name 'polish', and with 'polishing' on
-    OSQP prints a line to stdout on every solve without active rows (even with verbose off).
-    The initial guess is δU = 0, i.e. the warm-start plan: the previous solution shifted by one
-    step.
+@dataclasses.dataclass
+class QpSolution:
+    """Outcome of one :meth:`QpProgram.solve`.
+
+    ``success``: the solver reported success and ``z`` is finite; otherwise ``z`` and ``cost``
+    are NaN. ``status``: OSQP's ``status_val`` (1 solved), or for Clarabel Drake's
+    ``SolutionResult`` code (0 solved). ``wall_time_s``: Drake's ``Solve`` call;
+    ``solver_time_s``: the solver's own run time.
+    """
+
+    success: bool
+    z: np.ndarray
+    status: int
+    iterations: int
+    cost: float
+    wall_time_s: float
+    solver_time_s: float
+
+
+class QpProgram:
+    """min ½ zᵀ P z + qᵀ z s.t. lower_b ≤ A_b z[:columns_b] ≤ upper_b per row block b, z_tail ≥ 0.
+
+    ``row_blocks``: (rows, columns) of each block of linear rows, in order; a block acts on the
+    first ``columns`` variables. ``nonnegative``: how many trailing variables are bounded below
+    by 0. ``solver``: 'osqp' or 'clarabel'. ``settings``: solver options (name → int or float,
+    the type the solver expects; e.g. OSQP's eps_abs/eps_rel, whose default 1e-3 is too coarse
+    for an NMPC whose cost gradients are ~1e-2); Clarabel otherwise keeps its defaults (1e-8).
     """
 
     def __init__(
-        self, num_variables: int, num_rows: int, solver: str = "osqp", tolerance: float = 1e-6
+        self,
+        num_variables: int,
+        row_blocks: Sequence[tuple[int, int]] = (),
+        *,
+        nonnegative: int = 0,
+        solver: str = "osqp",
+        settings: Mapping[str, int | float] | None = None,
     ) -> None:
-        if solver not in ("osqp", "clarabel"):
+        if solver not in QP_SOLVERS:
             raise ValueError(f"solver must be 'osqp' or 'clarabel', got {solver!r}")
         self.solver_name = solver
-        self._prog = MathematicalProgram()
-        du = self._prog.NewContinuousVariables(num_variables, "du")
-        self._vars = du
-        self._cost = self._prog.AddQuadraticCost(
-            np.eye(num_variables), np.zeros(num_variables), du, is_convex=True
-        )
-        inf = np.full(num_rows, np.inf)
-        self._rows = self._prog.AddLinearConstraint(
-            np.ones((num_rows, num_variables)), -inf, inf, du
-        )
-        self._guess = np.zeros(num_variables)
+        n = int(num_variables)
+        prog = self._prog = MathematicalProgram()
+        self._z = z = prog.NewContinuousVariables(n, "z")
+        self._cost = prog.AddQuadraticCost(np.eye(n), np.zeros(n), z, is_convex=True).evaluator()
+        self._rows = []
+        for rows, columns in row_blocks:
+            inf = np.full(rows, np.inf)
+            binding = prog.AddLinearConstraint(np.zeros((rows, columns)), -inf, inf, z[:columns])
+            self._rows.append(binding.evaluator())
+        if nonnegative:
+            prog.AddBoundingBoxConstraint(0.0, np.inf, z[n - nonnegative :])
         self._options = SolverOptions()
         if solver == "osqp":
             self._solver = OsqpSolver()
-            sid = self._solver.solver_id()
-            self._options.SetOption(sid, "eps_abs", tolerance)
-            self._options.SetOption(sid, "eps_rel", tolerance)
-            self._options.SetOption(sid, "polishing", 0)
+            self._options.SetOption(self._solver.solver_id(), "polishing", 0)
         else:
             self._solver = ClarabelSolver()
+        for name, value in (settings or {}).items():
+            self._options.SetOption(self._solver.solver_id(), name, value)
+
+    @property
+    def program(self) -> MathematicalProgram:
+        """The underlying program (for inspection in tests and benchmarks)."""
+        return self._prog
 
     def solve(
-        self, H: np.ndarray, g: np.ndarray, C: np.ndarray, lower: np.ndarray, upper: np.ndarray
-    ) -> tuple[bool, np.ndarray, int]:
-        """Update the coefficients in place and solve: (success, δU, solver iterations).
-
-        The data must be finite (Drake rejects a non-finite constraint matrix).
-        """
-        self._cost.evaluator().UpdateCoefficients(H, g, 0.0, True)
-        self._rows.evaluator().UpdateCoefficients(C, lower, upper)
-        result = self._solver.Solve(self._prog, self._guess, self._options)
+        self,
+        hessian: np.ndarray,
+        gradient: np.ndarray,
+        rows: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+        guess: np.ndarray,
+    ) -> QpSolution:
+        """Update P = ``hessian``, q = ``gradient`` and each row block's (A, lower, upper) in
+        place, then solve from ``guess``. The data must be finite (Drake rejects a non-finite
+        constraint matrix)."""
+        self._cost.UpdateCoefficients(hessian, gradient, 0.0, True)
+        for evaluator, (A, lower, upper) in zip(self._rows, rows, strict=True):
+            evaluator.UpdateCoefficients(A, lower, upper)
+        start = time.perf_counter()
+        result = self._solver.Solve(self._prog, guess, self._options)
+        wall = time.perf_counter() - start
         details = result.get_solver_details()
-        iterations = int(details.iter if self.solver_name == "osqp" else details.iterations)
-        du = result.GetSolution(self._vars)
-        ok = bool(result.is_success()) and bool(np.all(np.isfinite(du)))
-        return ok, du, iterations
+        if self.solver_name == "osqp":
+            status, iterations, run_time = details.status_val, details.iter, details.run_time
+        else:
+            status = int(result.get_solution_result())
+            iterations, run_time = details.iterations, details.solve_time
+        z = result.GetSolution(self._z)
+        ok = bool(result.is_success()) and bool(np.all(np.isfinite(z)))
+        return QpSolution(
+            success=ok,
+            z=z if ok else np.full(len(guess), np.nan),
+            status=int(status),
+            iterations=int(iterations),
+            cost=float(result.get_optimal_cost()) if ok else float("nan"),
+            wall_time_s=wall,
+            solver_time_s=float(run_time),
+        )

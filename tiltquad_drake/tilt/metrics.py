@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from tiltquad_drake.tilt.control.solvers import STATUS_SUCCESS
+from tiltquad_drake.tilt.control.interface import STATUS_SUCCESS
 
 
 def position_error(log: dict[str, np.ndarray]) -> np.ndarray:

@@ -1,8 +1,9 @@
 """``IlluminationMpc``: the paper's linear Δu-MPC as a periodic discrete Drake system.
 
-This file decides *when* to solve and what to do if a solve fails; the prediction model is in
-:mod:`.linear_model`, the reference in :mod:`.reference`, the constraint rows in
-:mod:`.constraints` and the solver in :mod:`.qp`.
+This file states the QP (:class:`MpcQp`), decides *when* to solve it and what to do if a solve
+fails; the prediction model is in :mod:`.linear_model`, the reference in :mod:`.reference`, the
+constraint rows in :mod:`.constraints`, and the program and its solver in
+:mod:`tiltquad_drake.core.qp_program`.
 """
 
 from __future__ import annotations
@@ -11,8 +12,11 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from pydrake.solvers import MathematicalProgram
 from pydrake.systems.framework import Context, DiscreteValues, EventStatus, LeafSystem
 
+from tiltquad_drake.core.qp_program import QpProgram, QpSolution
+from tiltquad_drake.core.solve_guard import all_finite, guarded_solve
 from tiltquad_drake.illumination.control.constraints import (
     PaperBounds,
     exact_rows,
@@ -20,7 +24,6 @@ from tiltquad_drake.illumination.control.constraints import (
     paper_rows,
 )
 from tiltquad_drake.illumination.control.linear_model import ModelCache
-from tiltquad_drake.illumination.control.qp import CondensedQp, QpSolution
 from tiltquad_drake.illumination.control.reference import follow_reference
 from tiltquad_drake.illumination.params import LampParams, QuadrotorParams
 from tiltquad_drake.illumination.scenario import IlluminationTask, MpcParams
@@ -43,11 +46,110 @@ TIMING_FIELDS = ("qp_wall_s", "osqp_run_s", "step_wall_s")
 #: Constraint families (rows per horizon step) of each mode; each soft family has one slack.
 CONSTRAINT_FAMILIES = {"none": 0, "paper": 3, "exact": 3}
 
+#: Fixed OSQP settings (see :class:`MpcQp` for why).
+OSQP_SETTINGS: dict[str, int | float] = {"adaptive_rho": 1, "adaptive_rho_interval": 5, "rho": 0.5}
 
-def make_qp(mpc: MpcParams, *, soft: bool, check_termination: int = 5) -> CondensedQp:
+
+class MpcQp:
+    """The MPC's condensed QP: min ΔUᵀHΔU + 2fᵀΔU (+ slack penalty) on a :class:`QpProgram`.
+
+    Variables z = [ΔU (4M), slack (one per constraint family, if soft)]. Each step only updates
+    the cost, the input rows (cumulative sums of ΔU within [u_lo − u, u_hi − u]) and the state
+    rows, and passes the shifted previous plan as the initial guess. Soft rows read
+    rows·ΔU − slack_f ≤ ub with slack ≥ 0 at cost ρ(s + s²): an exact penalty, so the slack stays
+    0 whenever the hard problem is feasible and the QP itself is never infeasible.
+
+    Only the primal initial guess carries over between OSQP solves (see
+    :mod:`~tiltquad_drake.core.qp_program`). Variables are scaled to a unit Hessian diagonal
+    (the torque increments' columns are 10⁴ times the thrust's). OSQP settings fixed here:
+    iteration-based rho adaptation every 5 iterations, termination checked every 5
+    (``check_termination``) and initial rho 0.5, which cut the worst steps with active
+    illumination constraints from ~1400 to ~400 iterations on recorded QPs of the default
+    scenario; an explicit interval also keeps runs reproducible (OSQP's automatic interval
+    depends on measured setup time). Solution polishing is off (not needed at eps 1e-4).
+    """
+
+    def __init__(
+        self,
+        *,
+        num_du: int,
+        num_inputs: int,
+        num_state_rows: int,
+        num_families: int,
+        soft: bool,
+        slack_weight: float,
+        max_iter: int,
+        eps: float,
+        check_termination: int = 5,
+    ) -> None:
+        self._n_du = num_du
+        self._n_s = num_families if (soft and num_state_rows) else 0
+        self._rho = slack_weight
+        n = num_du + self._n_s
+        blocks = num_du // num_inputs
+        self._lower = np.kron(np.tril(np.ones((blocks, blocks))), np.eye(num_inputs))
+        self._has_state_rows = num_state_rows > 0
+        self._family_of_row = np.zeros(0, dtype=int)
+        if num_state_rows:
+            per = num_state_rows // num_families
+            self._family_of_row = np.repeat(np.arange(num_families), per)
+        settings = dict(OSQP_SETTINGS)
+        settings.update(max_iter=int(max_iter), check_termination=int(check_termination))
+        settings.update(eps_abs=float(eps), eps_rel=float(eps))
+        row_blocks = [(num_du, num_du)]
+        if self._has_state_rows:
+            row_blocks.append((num_state_rows, n))
+        self._qp = QpProgram(n, row_blocks, nonnegative=self._n_s, settings=settings)
+        self._hessian = np.zeros((n, n))
+        self._gradient = np.zeros(n)
+        self._guess = np.zeros(n)
+
+    @property
+    def program(self) -> MathematicalProgram:
+        """The underlying program (for inspection in tests and benchmarks)."""
+        return self._qp.program
+
+    def solve(
+        self,
+        H: np.ndarray,
+        f: np.ndarray,
+        input_lb: np.ndarray,
+        input_ub: np.ndarray,
+        state_rows: np.ndarray | None,
+        state_ub: np.ndarray | None,
+        guess_du: np.ndarray,
+    ) -> QpSolution:
+        """Solve for the given rows; the solution's ``z`` is [ΔU, slack] in their own units."""
+        n_du = self._n_du
+        d = 1.0 / np.sqrt(np.diag(H))
+        self._hessian[:n_du, :n_du] = 2.0 * (d[:, None] * H * d[None, :])
+        self._gradient[:n_du] = 2.0 * d * f
+        ds = 1.0 / np.sqrt(2.0 * self._rho)  # slack scaling: unit Hessian diagonal
+        if self._n_s:
+            self._hessian[n_du:, n_du:] = np.eye(self._n_s)
+            self._gradient[n_du:] = self._rho * ds
+        rows = [(self._lower * d[None, :], input_lb, input_ub)]
+        if self._has_state_rows:
+            full = np.zeros((len(state_ub), n_du + self._n_s))
+            full[:, :n_du] = state_rows * d[None, :]
+            if self._n_s:
+                full[np.arange(len(state_ub)), n_du + self._family_of_row] = -ds
+            rows.append((full, np.full(len(state_ub), -np.inf), state_ub))
+        self._guess[:n_du] = guess_du / d
+        self._guess[n_du:] = 0.0
+        solution = self._qp.solve(self._hessian, self._gradient, rows, self._guess)
+        solution.z = np.concatenate([d * solution.z[:n_du], ds * solution.z[n_du:]])
+        return solution
+
+
+def _qp_succeeded(solution: QpSolution) -> bool:
+    return solution.success
+
+
+def make_qp(mpc: MpcParams, *, soft: bool, check_termination: int = 5) -> MpcQp:
     """The QP the controller solves for ``mpc`` (also used by the benchmark to replay steps)."""
     families = CONSTRAINT_FAMILIES[mpc.mode]
-    return CondensedQp(
+    return MpcQp(
         num_du=4 * int(mpc.control_horizon),
         num_inputs=4,
         num_state_rows=families * int(mpc.prediction_horizon),
@@ -63,23 +165,36 @@ def make_qp(mpc: MpcParams, *, soft: bool, check_termination: int = 5) -> Conden
 class IlluminationMpc(LeafSystem):
     """Linear MPC that keeps the quadrotor over the vehicle and its lamp on the road.
 
-    .. code-block:: yaml
+    .. pydrake_system::
 
         name: IlluminationMpc
         input_ports:
-        - state             # quadrotor χ (12): m, m/s, rad, rad/s
-        - vehicle_pose      # [x, y, z, ψ] (m, rad)
-        - vehicle_velocity  # [vx, vy, vz, ψ̇] (m/s, rad/s)
+        - state
+        - vehicle_pose
+        - vehicle_velocity
         output_ports:
-        - u                 # [T (N), τx, τy, τz (N·m)], held between updates
-        - solver_stats      # STATS_FIELDS: OSQP status, iterations, cost, max slack,
-                            #   failures so far, 1 if this step fell back, model yaw (rad)
-        - timing            # TIMING_FIELDS (s): QP solve wall time, OSQP run time, whole step
+        - u
+        - solver_stats
+        - timing
+
+    - ``state`` (12): quadrotor χ = [x, ẋ, y, ẏ, z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇] (m, m/s, rad, rad/s).
+    - ``vehicle_pose`` (4): [x, y, z, ψ] of the vehicle (m, rad).
+    - ``vehicle_velocity`` (4): [vx, vy, vz, ψ̇] of the vehicle (m/s, rad/s).
+    - ``u`` (4): [T (N), τx, τy, τz (N·m)] to apply, held between updates; hover at first.
+    - ``solver_stats`` (8): :data:`STATS_FIELDS`, solver figures and counts (see below).
+    - ``timing`` (3): :data:`TIMING_FIELDS`, wall times (s): QP solve, OSQP run, whole step.
+
+    The ``solver_stats`` entries, in order: OSQP's status code (NaN if the solve raised),
+    iterations, QP cost, largest slack (in the units of its constraint row), 1 if the soft QP
+    was solved, failures so far, 1 if this step fell back, yaw of the prediction model (rad).
 
     Every ``mpc.period_s`` a discrete update solves one QP (cost Σ_k ‖χ_k − r_k‖²_Q + Σ_i
     ‖Δu_i‖²_R, terminal Q scaled by ``terminal_weight_scale``) and stores u and the plan; the
-    outputs only read that state. A failed solve applies the previous plan's next increment
-    (then holds u), counts the failure and never raises. The first u is hover.
+    outputs only read that state. Hard QP first; when it fails and ``soft_constraints`` is on,
+    the soft copy. Failure policy (:func:`~tiltquad_drake.core.solve_guard.guarded_solve`): a
+    failed or raising solve applies the previous plan's next increment (then holds u) and a
+    non-finite measurement holds u without solving; both count a failure, and the update never
+    raises.
     """
 
     def __init__(
@@ -112,7 +227,7 @@ class IlluminationMpc(LeafSystem):
         self._hessians: dict[int, np.ndarray] = {}
         self._observer: Callable[[tuple, QpSolution], None] | None = None
         self._paper = paper_bounds(task, lamp) if mpc.mode == "paper" else None
-        # Hard QP first (fast); the soft copy only when the hard one fails (see qp.py).
+        # Hard QP first (fast); the soft copy only when the hard one fails (see MpcQp).
         self._qp = make_qp(mpc, soft=False)
         has_rows = CONSTRAINT_FAMILIES[mpc.mode] > 0
         self._qp_soft = make_qp(mpc, soft=True) if (has_rows and mpc.soft_constraints) else None
@@ -136,7 +251,7 @@ class IlluminationMpc(LeafSystem):
 
     def set_qp_observer(self, observer: Callable[[tuple, QpSolution], None] | None) -> None:
         """Diagnostics hook: ``observer(args, solution)`` after each hard QP solve, where
-        ``args`` are the arguments of :meth:`CondensedQp.solve` (the benchmark replays them)."""
+        ``args`` are the arguments of :meth:`MpcQp.solve` (the benchmark replays them)."""
         self._observer = observer
 
     @property
@@ -160,7 +275,7 @@ class IlluminationMpc(LeafSystem):
         plan = context.get_discrete_state(self._plan_index).CopyToVector()
         stats = context.get_discrete_state(self._stats_index)
         failures = stats.GetAtIndex(STATS_FIELDS.index("failures"))
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(pose)) and np.all(np.isfinite(vel))):
+        if not all_finite(x, pose, vel):
             # A bad measurement must not crash the flight: hold the input, count it.
             return self._record_fallback(discrete, stats, failures + 1.0, start)
         key = self._models.key(x[10])
@@ -188,30 +303,36 @@ class IlluminationMpc(LeafSystem):
             ub,
             guess,
         )
-        sol = self._qp.solve(*args)
-        if self._observer is not None:
-            self._observer(args, sol)
-        softened = 0.0
-        if not sol.success and self._qp_soft is not None:
-            hard_time = sol.wall_time_s
-            sol = self._qp_soft.solve(*args)
-            sol.wall_time_s += hard_time
+        attempt = guarded_solve(lambda: self._qp.solve(*args), succeeded=_qp_succeeded)
+        if self._observer is not None and attempt.result is not None:
+            self._observer(args, attempt.result)
+        softened, qp_wall = 0.0, 0.0
+        if not attempt.ok and self._qp_soft is not None:
+            qp_wall = attempt.result.wall_time_s if attempt.result is not None else 0.0
+            attempt = guarded_solve(lambda: self._qp_soft.solve(*args), succeeded=_qp_succeeded)
             softened = 1.0
-        if sol.success:
-            du, fallback = sol.du, 0.0
+        sol = attempt.result
+        if attempt.ok:
+            du, fallback = sol.z[: 4 * self._M], 0.0
         else:
             du, fallback = guess, 1.0
             failures += 1.0
         u = np.clip(u_prev + du[:4], self._u_lo, self._u_hi)
         discrete.get_mutable_vector(self._u_index).SetFromVector(u)
         discrete.get_mutable_vector(self._plan_index).SetFromVector(du)
-        slack = float(np.max(sol.slack)) if sol.success and sol.slack.size else 0.0
+        slack = sol.z[4 * self._M :] if attempt.ok else np.zeros(0)
+        if sol is not None:
+            status, iterations, cost = sol.status, sol.iterations, sol.cost
+            qp_wall, solver_time = qp_wall + sol.wall_time_s, sol.solver_time_s
+        else:  # the solve raised: no solver figures
+            status, iterations, cost = np.nan, 0, np.nan
+            qp_wall, solver_time = qp_wall + attempt.wall_time_s, 0.0
         discrete.get_mutable_vector(self._stats_index).SetFromVector(
             [
-                sol.status,
-                sol.iterations,
-                sol.cost,
-                slack,
+                status,
+                iterations,
+                cost,
+                float(np.max(slack)) if slack.size else 0.0,
                 softened,
                 failures,
                 fallback,
@@ -219,7 +340,7 @@ class IlluminationMpc(LeafSystem):
             ]
         )
         discrete.get_mutable_vector(self._timing_index).SetFromVector(
-            [sol.wall_time_s, sol.osqp_run_time_s, time.perf_counter() - start]
+            [qp_wall, solver_time, time.perf_counter() - start]
         )
         return EventStatus.Succeeded()
 

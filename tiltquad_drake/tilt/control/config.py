@@ -30,9 +30,9 @@ class NmpcConfig:
     ``matlab_weight_semantics`` (default) the printed weights w are used as MATLAB uses them,
     inside the square: Q = diag(w²). The printed numbers used directly as quadratic weights make
     the u² penalty on the hover thrust win over z tracking within the 0.125 s horizon and the
-    vehicle sinks to the floor (REFERENCE.md). ``input_target`` 'zero' penalises u itself, as
-    nlmpc does by default (a small steady thrust deficit results); 'hover' centres it on the
-    hover wrench.
+    vehicle sinks to the floor (``docs/corrections.md``, R4). ``input_target`` 'zero' penalises
+    u itself, as nlmpc does by default (a small steady thrust deficit results); 'hover'
+    centres it on the hover wrench.
     """
 
     sample_period_s: float = 0.025

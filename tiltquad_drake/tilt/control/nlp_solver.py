@@ -8,8 +8,6 @@ Decision variables: z = [u_0..u_{N−1}, x_1..x_N] in scaled units z̃ = z / s (
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 from pydrake.solvers import (
@@ -21,15 +19,9 @@ from pydrake.solvers import (
 )
 
 from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.control.interface import STATUS_FAILED, STATUS_SUCCESS, SolveResult
 from tiltquad_drake.tilt.control.model import NU, NX, rk4_step_jacobians
 from tiltquad_drake.tilt.control.ocp import OcpData, align_reference_quaternions
-from tiltquad_drake.tilt.control.solvers import (
-    STATUS_EXCEPTION,
-    STATUS_FAILED,
-    STATUS_SUCCESS,
-    STATUS_TIME_LIMIT,
-    SolveResult,
-)
 from tiltquad_drake.tilt.params import TiltQuadParams
 
 # SNOPT (7.4 in Drake). Optimality 1e-5 (default 2e-6): 5–9 function evaluations per solve,
@@ -135,7 +127,7 @@ class Rk4Defects:
 
 
 class NlpSolver:
-    """:class:`~.solvers.OcpSolver` with SNOPT or IPOPT (``config.solver``).
+    """:class:`~.interface.OcpSolver` with SNOPT or IPOPT (``config.solver``).
 
     The defects are one generic constraint whose callback returns values and the exact
     Jacobian (:class:`Rk4Defects`); the cost is two ``QuadraticCost`` terms (states; inputs with
@@ -241,13 +233,14 @@ class NlpSolver:
         warm_inputs: np.ndarray,
         warm_states: np.ndarray,
     ) -> SolveResult:
-        """Solve one step; see :meth:`~tiltquad_drake.tilt.control.solvers.OcpSolver.solve`.
+        """Solve one step; see :meth:`~tiltquad_drake.tilt.control.interface.OcpSolver.solve`.
 
         ``iterations`` counts dynamics-constraint evaluations (Drake exposes neither solver's
         iteration count). ``config.max_iterations == 0`` and non-finite arguments return a
-        failure without calling the solver.
+        failure without calling the solver. ``config.time_limit_s`` is passed on as the
+        solver's own time limit (SNOPT's "Time limit", IPOPT's "max_wall_time"), so that it
+        stops; whether the solve counted as too slow is for the controller to decide.
         """
-        start = time.perf_counter()
         N = self._data.horizon
         x0 = np.asarray(x0, float).reshape(NX)
         previous_input = np.asarray(previous_input, float).reshape(NU)
@@ -257,19 +250,13 @@ class NlpSolver:
         given = (x0, references, previous_input, warm_inputs, warm_states)
         self._defects.evaluations = 0
         if self._max_iterations == 0 or not all(np.isfinite(a).all() for a in given):
-            return self._failed(STATUS_FAILED, warm_inputs, warm_states, x0, start)
+            return self._failed(warm_inputs, warm_states, x0)
         self._defects.x0[:] = x0
-        try:
-            self._update_costs(align_reference_quaternions(references, x0[6:10]), previous_input)
-            guess = np.concatenate([warm_inputs.ravel(), warm_states[1:].ravel()]) / self._scale
-            result = self._solver.Solve(self._prog, guess, self._options)
-        except Exception:  # noqa: BLE001 - a solve must never stop the flight
-            return self._failed(STATUS_EXCEPTION, warm_inputs, warm_states, x0, start)
-        return self._result(result, x0, start)
+        self._update_costs(align_reference_quaternions(references, x0[6:10]), previous_input)
+        guess = np.concatenate([warm_inputs.ravel(), warm_states[1:].ravel()]) / self._scale
+        return self._result(self._solver.Solve(self._prog, guess, self._options), x0)
 
-    def _result(
-        self, result: MathematicalProgramResult, x0: np.ndarray, start: float
-    ) -> SolveResult:
+    def _result(self, result: MathematicalProgramResult, x0: np.ndarray) -> SolveResult:
         N = self._data.horizon
         z = result.get_x_val() * self._scale
         inputs = z[: N * NU].reshape(N, NU)
@@ -279,18 +266,11 @@ class NlpSolver:
         if self._name == "snopt" and result.get_solver_details().info in _SNOPT_INFEASIBLE:
             success = False
         status = STATUS_SUCCESS if success else STATUS_FAILED
-        elapsed = time.perf_counter() - start
-        if self._time_limit_s > 0 and elapsed > self._time_limit_s:
-            success, status = False, STATUS_TIME_LIMIT
-        evals = self._defects.evaluations
-        return SolveResult(success, status, inputs, states, cost, evals, elapsed)
+        return SolveResult(success, status, inputs, states, cost, self._defects.evaluations)
 
-    def _failed(
-        self, status: int, inputs: np.ndarray, states: np.ndarray, x0: np.ndarray, start: float
-    ) -> SolveResult:
+    def _failed(self, inputs: np.ndarray, states: np.ndarray, x0: np.ndarray) -> SolveResult:
         """A failure carrying the warm start as its (unused) plan."""
         states = states.copy()
         states[0] = x0
-        elapsed = time.perf_counter() - start
         evals = self._defects.evaluations
-        return SolveResult(False, status, inputs.copy(), states, np.nan, evals, elapsed)
+        return SolveResult(False, STATUS_FAILED, inputs.copy(), states, np.nan, evals)

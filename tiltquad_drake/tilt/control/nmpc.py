@@ -1,4 +1,4 @@
-"""TiltQuadNmpc: the NMPC as a Drake LeafSystem — timing, state, fallback; no OCP math."""
+"""TiltQuadNmpc: the NMPC as a Drake LeafSystem — timing, state, failure policy; no OCP math."""
 
 from __future__ import annotations
 
@@ -8,23 +8,24 @@ from collections.abc import Iterable
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues, EventStatus, LeafSystem
 
+from tiltquad_drake.core.solve_guard import Attempt, Outcome, all_finite, guarded_solve
 from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.control.factory import make_solver
+from tiltquad_drake.tilt.control.interface import STATUS_SUCCESS, OcpSolver, SolveResult
 from tiltquad_drake.tilt.control.model import NU, NX
 from tiltquad_drake.tilt.control.ocp import OcpData, initial_plan, shift_plan
-from tiltquad_drake.tilt.control.solvers import (
-    STATUS_EXCEPTION,
-    STATUS_FAILED,
-    STATUS_FALLBACK,
-    STATUS_SUCCESS,
-    STATUS_TIME_LIMIT,
-    OcpSolver,
-    SolveResult,
-    make_solver,
-)
 from tiltquad_drake.tilt.params import TiltQuadParams
 
 # Layout of the ``counters`` discrete-state group.
 _STEPS, _SOLVES, _FAILURES, _CONSECUTIVE, _PLAN_VALID, _UPDATE_TIME = range(6)
+
+
+def _succeeded(result: SolveResult) -> bool:
+    return result.success
+
+
+def _plan_inputs(result: SolveResult) -> tuple[np.ndarray]:
+    return (result.inputs,)
 
 
 class TiltQuadNmpc(LeafSystem):
@@ -40,25 +41,28 @@ class TiltQuadNmpc(LeafSystem):
         - wrench
         - solver_stats
 
-    Ports (SI units):
+    - ``state`` (13): measured x = [p (m), v (m/s), q = [w, x, y, z] (unit), ω (rad/s)].
+    - ``reference_horizon`` (13·N): references r_1..r_N at t + Ts .. t + N·Ts, stacked, as x.
+    - ``wrench`` (6): body force (N) and torque (N·m) to apply, held between updates.
+    - ``solver_stats`` (4): [solve wall time (s), status code, cost (1), iterations (count)].
 
-    - ``state`` (13): measured x = [p (m), v (m/s), q = [w, x, y, z], ω (rad/s)].
-    - ``reference_horizon`` (13·N): references r_1..r_N at t + Ts .. t + N·Ts, stacked.
-    - ``wrench`` (6): body force (N) and torque (N·m) to apply: u_0 of the last plan, held
-      between updates (zero-order hold). Before the first update it is the hover wrench.
-    - ``solver_stats`` (4): [solve time (s), status code (``control.solvers.STATUS_*``), cost,
-      iterations (the back end's count; NLP back ends count constraint evaluations)].
+    The wrench is u_0 of the last plan (zero-order hold), the hover wrench before the first
+    update. Status codes (``interface.STATUS_*``): 0 success, 1 failed, 2 time limit, 3
+    exception, 4 fallback on invalid input. Iterations are the back end's count (NLP back ends
+    count constraint evaluations).
 
     Every Ts (offset 0) a discrete update solves the OCP from the measured state with u_{−1} =
     the input applied so far, warm-started from the last plan shifted; outputs only read the
     state. Cost: J = Σ_{k=1..N} ‖x_k − r_k‖²_Q + Σ_{k=0..N−1} ‖u_k − u_target‖²_R +
     ‖u_k − u_{k−1}‖²_Rd, with the room bounds on the predicted positions.
 
-    Fallback: when the solve fails, times out (``config.time_limit_s``), raises, or its input is
-    not finite — or when the measured state or references are not finite (the solver is then
-    not called) — the controller applies the next input of the last successful plan (u_1, then
-    u_2, … on consecutive fallbacks), then the hover wrench once the plan is exhausted; it counts
-    the failure and reports the reason as the status (``STATUS_FALLBACK`` for invalid inputs).
+    Failure policy (this system's alone; the back end only solves and reports its numerical
+    success, see :func:`~tiltquad_drake.core.solve_guard.guarded_solve`): when the solve fails,
+    takes longer than ``config.time_limit_s`` of wall time (whatever it returned), raises, or
+    its input is not finite — or when the measured state or references are not finite (the
+    solver is then not called) — the controller applies the next input of the last successful
+    plan (u_1, then u_2, … on consecutive fallbacks), then the hover wrench once the plan is
+    exhausted; it counts the failure and reports the reason as the status.
 
     ``solver`` replaces the back end built from ``config.solver``. ``fail_on_steps`` (testing
     aid for fault injection) makes the updates with these 0-based indices fail as if the solver
@@ -160,46 +164,46 @@ class TiltQuadNmpc(LeafSystem):
 
     def _solve(
         self, context: Context, x0: np.ndarray, refs: np.ndarray, step: int
-    ) -> tuple[SolveResult | None, int]:
-        """(result or None, status); any status but success means fall back."""
-        if not (np.isfinite(x0).all() and np.isfinite(refs).all()):
-            return None, STATUS_FALLBACK
+    ) -> Attempt[SolveResult]:
+        """The solve under the failure policy; any outcome but success means fall back."""
+        if not all_finite(x0, refs):
+            return Attempt(Outcome.INVALID_INPUT)
         if step in self._fail_on_steps:
-            return None, STATUS_FAILED
+            return Attempt(Outcome.FAILED)
         offset = int(self._counter(context, _CONSECUTIVE)) + 1
         warm_u, warm_x = self._warm_start(context, x0, offset)
         previous = context.get_discrete_state(self._input).value().copy()
-        try:
-            result = self._solver.solve(x0, refs, previous, warm_u, warm_x)
-        except Exception:  # noqa: BLE001 - a solver error must never stop the flight
-            return None, STATUS_EXCEPTION
-        if result.success and self._time_limit_s > 0 and result.solve_time_s > self._time_limit_s:
-            return result, STATUS_TIME_LIMIT
-        if not (result.success and np.isfinite(result.inputs).all()):
-            return result, result.status if result.status != STATUS_SUCCESS else STATUS_FAILED
-        return result, STATUS_SUCCESS
+        return guarded_solve(
+            lambda: self._solver.solve(x0, refs, previous, warm_u, warm_x),
+            succeeded=_succeeded,
+            outputs=_plan_inputs,
+            time_limit_s=self._time_limit_s,
+        )
 
     def _update(self, context: Context, state: DiscreteValues) -> EventStatus:
         start = time.perf_counter()
         x0 = self.get_input_port(0).Eval(context)
         refs = self.get_input_port(1).Eval(context).reshape(self._horizon, NX)
         counters = state.get_mutable_vector(self._counters).get_mutable_value()
-        result, status = self._solve(context, x0, refs, int(counters[_STEPS]))
+        attempt = self._solve(context, x0, refs, int(counters[_STEPS]))
         counters[_STEPS] += 1
-        counters[_SOLVES] += status == STATUS_EXCEPTION or result is not None
-        if status == STATUS_SUCCESS:
-            self._accept(state, counters, result)
+        counters[_SOLVES] += attempt.attempted
+        if attempt.ok:
+            self._accept(state, counters, attempt)
         else:
-            self._fall_back(context, state, counters, result, status)
+            self._fall_back(context, state, counters, attempt)
         counters[_UPDATE_TIME] = elapsed = time.perf_counter() - start
         self._step_times.append(elapsed)
         return EventStatus.Succeeded()
 
-    def _accept(self, state: DiscreteValues, counters: np.ndarray, result: SolveResult) -> None:
+    def _accept(
+        self, state: DiscreteValues, counters: np.ndarray, attempt: Attempt[SolveResult]
+    ) -> None:
+        result = attempt.result
         state.get_mutable_vector(self._input).SetFromVector(result.inputs[0])
         state.get_mutable_vector(self._plan_u).SetFromVector(result.inputs.ravel())
         state.get_mutable_vector(self._plan_x).SetFromVector(result.states.ravel())
-        stats = [result.solve_time_s, STATUS_SUCCESS, result.cost, result.iterations]
+        stats = [attempt.wall_time_s, STATUS_SUCCESS, result.cost, result.iterations]
         state.get_mutable_vector(self._stats).SetFromVector(stats)
         counters[_CONSECUTIVE] = 0
         counters[_PLAN_VALID] = 1
@@ -209,8 +213,7 @@ class TiltQuadNmpc(LeafSystem):
         context: Context,
         state: DiscreteValues,
         counters: np.ndarray,
-        result: SolveResult | None,
-        status: int,
+        attempt: Attempt[SolveResult],
     ) -> None:
         counters[_FAILURES] += 1
         counters[_CONSECUTIVE] += 1
@@ -220,8 +223,9 @@ class TiltQuadNmpc(LeafSystem):
         else:
             u = self._hover
         state.get_mutable_vector(self._input).SetFromVector(u)
+        result, status = attempt.result, int(attempt.outcome)
         if result is None:
             stats = [0.0, status, np.nan, 0.0]
         else:
-            stats = [result.solve_time_s, status, result.cost, result.iterations]
+            stats = [attempt.wall_time_s, status, result.cost, result.iterations]
         state.get_mutable_vector(self._stats).SetFromVector(stats)

@@ -1,0 +1,20 @@
+"""Builds the NMPC back end named by ``NmpcConfig.solver``: the one module that imports them."""
+
+from __future__ import annotations
+
+from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.control.interface import OcpSolver
+from tiltquad_drake.tilt.params import TiltQuadParams
+
+
+def make_solver(config: NmpcConfig, params: TiltQuadParams) -> OcpSolver:
+    """Build the back end named by ``config.solver``; the program is built here, once."""
+    if config.solver in ("snopt", "ipopt"):
+        from tiltquad_drake.tilt.control.nlp_solver import NlpSolver
+
+        return NlpSolver(config, params)
+    if config.solver == "rti":
+        from tiltquad_drake.tilt.control.rti_solver import RtiSolver
+
+        return RtiSolver(config, params)
+    raise ValueError(f"solver must be one of snopt, ipopt, rti; got {config.solver!r}")
