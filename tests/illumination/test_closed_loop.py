@@ -1,7 +1,8 @@
 """Short closed loops of the three illumination scenarios on the nonlinear plant.
 
 The first 5 s hold the whole catch-up transient of the 15 s scenarios (the yaw is within 1° of
-π/2 by then), so what the issue asks the full runs to show is checked here on the short ones.
+π/2 by then), so what the full runs must show (the paper's tracking and illumination results) is
+checked here on the short ones.
 """
 
 import json

@@ -1,4 +1,4 @@
-"""WaypointPlanner: the reference recipe of REFERENCE.md, timing grid, ports and bad inputs."""
+"""WaypointPlanner: the authors' reference recipe, timing grid, ports and bad inputs."""
 
 from __future__ import annotations
 

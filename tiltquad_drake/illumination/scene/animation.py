@@ -102,16 +102,25 @@ def scene_settings(meta: Mapping[str, Any]) -> dict[str, Any]:
 class IlluminationLiveView(LeafSystem):
     """Live Meshcat view of an illumination run; draws the static scene at construction.
 
-    .. code-block:: yaml
+    .. pydrake_system::
 
         name: IlluminationLiveView
         input_ports:
-        - state                # 12, EulerQuadrotorPlant χ
-        - vehicle_pose         # [x, y, z, ψ] (m, rad)
-        - illumination_target  # l_d [x, y, 0] (m)
-        - lit_ellipse          # [cx, cy, a, b, azimuth, valid]
-        - off_nadir_angle      # γ (rad)
-        - illuminance          # E (lx)
+        - state
+        - vehicle_pose
+        - illumination_target
+        - lit_ellipse
+        - off_nadir_angle
+        - illuminance
+
+    - ``state`` (12): the quadrotor's χ (m, m/s, rad, rad/s), the layout of
+      :class:`~tiltquad_drake.illumination.systems.plant.IlluminationState`.
+    - ``vehicle_pose`` (4): [x, y, z, ψ] of the ground vehicle (m, rad).
+    - ``illumination_target`` (3): the point l_d ahead on the road, [x, y, 0] (m).
+    - ``lit_ellipse`` (6): [cx (m), cy (m), semi-major (m), semi-minor (m), azimuth (rad),
+      valid (0/1)] of the lit patch.
+    - ``off_nadir_angle`` (1): γ of the beam axis (rad).
+    - ``illuminance`` (1): E at the spot (lx); the spot turns to the warning colour below E0.
     """
 
     def __init__(

@@ -15,23 +15,34 @@ from tiltquad_drake.illumination.beam import (
     lit_ellipse,
 )
 from tiltquad_drake.illumination.params import LampParams
+from tiltquad_drake.illumination.systems.plant import IlluminationState
 
 
 class Lamp(LeafSystem):
     """Illumination model of a point source on the quadrotor, beam −z_body tilted forward.
 
-    .. code-block:: yaml
+    .. pydrake_system::
 
         name: Lamp
         input_ports:
-        - state           # quadrotor χ (12), EulerQuadrotorPlant convention
-        - vehicle_pose    # [x, y, z, ψ] of the ground vehicle (m, rad)
+        - state
+        - vehicle_pose
         output_ports:
-        - spot            # beam-axis ∩ ground [x, y, 0] (m)
-        - spot_offset     # spot relative to the vehicle: [ahead along ψ, left of it] (m)
-        - illuminance     # [E] = I0 cos³γ / h² at the spot (lx); 0 if the beam misses
-        - off_nadir_angle # [γ] of the beam axis (rad)
-        - lit_ellipse     # [cx, cy, semi-major, semi-minor, azimuth, valid] (m, rad, 0/1)
+        - spot
+        - spot_offset
+        - illuminance
+        - off_nadir_angle
+        - lit_ellipse
+
+    - ``state`` (12): the quadrotor's χ (m, m/s, rad, rad/s), the layout of
+      :class:`~tiltquad_drake.illumination.systems.plant.IlluminationState`.
+    - ``vehicle_pose`` (4): [x, y, z, ψ] of the ground vehicle (m, rad).
+    - ``spot`` (3): where the beam axis meets the ground, [x, y, 0] (m).
+    - ``spot_offset`` (2): the spot relative to the vehicle, [ahead along ψ, left of it] (m).
+    - ``illuminance`` (1): E = I0 cos³γ / h² at the spot (lx); 0 if the beam misses.
+    - ``off_nadir_angle`` (1): γ, the angle of the beam axis from straight down (rad).
+    - ``lit_ellipse`` (6): [cx (m), cy (m), semi-major (m), semi-minor (m), azimuth (rad),
+      valid (0/1)] of the lit patch on the ground.
 
     When the axis points within 5° of the horizon (or the lamp is below ground) the spot is
     placed tan(85°)·h away along the axis azimuth, E = 0 and the ellipse is invalid, so outputs
@@ -56,9 +67,9 @@ class Lamp(LeafSystem):
         return self._params
 
     def _geometry(self, context: Context) -> tuple[np.ndarray, np.ndarray, float]:
-        x = check_input_vector("Lamp", "state", self._state.Eval(context), 12)
-        axis, _ = beam_axis_world(x[6], x[8], x[10], self._tilt)
-        return np.array([x[0], x[2], x[4]]), axis, float(-axis[2])
+        chi = IlluminationState(check_input_vector("Lamp", "state", self._state.Eval(context), 12))
+        axis, _ = beam_axis_world(chi.phi, chi.theta, chi.psi, self._tilt)
+        return np.array([chi.x, chi.y, chi.z]), axis, float(-axis[2])
 
     def _calc_spot(self, context: Context, output: BasicVector) -> None:
         position, axis, c = self._geometry(context)

@@ -44,13 +44,17 @@ def rotor_speeds_squared(params: QuadrotorParams, u: np.ndarray) -> np.ndarray:
 class RotorMixer(LeafSystem):
     """Rotor speeds → wrench with the paper's mixing matrix (ENU/FLU, see module docstring).
 
-    .. code-block:: yaml
+    .. pydrake_system::
 
         name: RotorMixer
         input_ports:
-        - rotor_speeds      # [ω1, ω2, ω3, ω4], rad/s (squared as given, sign ignored)
+        - rotor_speeds
         output_ports:
-        - u                 # [T (N), τx, τy, τz (N·m)] for EulerQuadrotorPlant
+        - u
+
+    - ``rotor_speeds`` (4): [ω1, ω2, ω3, ω4] (rad/s), squared as given (the sign is ignored).
+    - ``u`` (4): [T (N), τx, τy, τz (N·m)], the input of
+      :class:`~tiltquad_drake.illumination.systems.plant.EulerQuadrotorPlant`.
     """
 
     def __init__(self, params: QuadrotorParams) -> None:

@@ -13,14 +13,17 @@ from tiltquad_drake.illumination.road import Road, RoadParams
 class GroundVehicle(LeafSystem):
     """The vehicle to follow; stateless, a function of time (arc length s = v t).
 
-    .. code-block:: yaml
+    .. pydrake_system::
 
         name: GroundVehicle
-        input_ports: []
         output_ports:
-        - pose                  # [x, y, z = 0 (m), heading ψ (rad, CCW from +x)]
-        - velocity              # [vx, vy, vz = 0 (m/s), heading rate ψ̇ (rad/s)]
-        - illumination_target   # l_d: the road point l_d further along the road [x, y, 0] (m)
+        - pose
+        - velocity
+        - illumination_target
+
+    - ``pose`` (4): [x, y, z = 0 (m), heading ψ (rad, counter-clockwise from +x)].
+    - ``velocity`` (4): [vx, vy, vz = 0 (m/s), heading rate ψ̇ (rad/s)].
+    - ``illumination_target`` (3): the road point l_d further along the road, [x, y, 0] (m).
 
     Args:
         road: the road and the speed (validated here).

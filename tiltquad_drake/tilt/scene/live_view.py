@@ -1,13 +1,5 @@
 """DroneLiveView: a LeafSystem that shows the drone in Meshcat while a simulation runs.
 
-.. code-block:: yaml
-
-    name: DroneLiveView
-    input_ports:
-    - state        # 13: p (m), v, q = [w, x, y, z], ω
-    - tilt_angles  # 4: α_i (rad)
-    - safety       # 3: [clearance (m), near-surface flag, tip clearance (m)]
-
 Every ``publish_period_s`` (default 1/30 s of simulated time) it poses the drone, tilts the
 rotors, colours it red while the near flag is set, extends the trail (every
 ``trail_every`` publishes) and reports simulation time to Meshcat's realtime-rate panel. On
@@ -23,13 +15,28 @@ from pydrake.geometry import Meshcat
 from pydrake.systems.framework import Context, EventStatus, LeafSystem
 
 from tiltquad_drake.core.validation import require_positive
+from tiltquad_drake.tilt.dynamics import STATE_SIZE, TiltState
 from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
 from tiltquad_drake.tilt.scene.layout import TiltQuadScene
 from tiltquad_drake.viz.drone_model import DroneLook, body_pose
 
 
 class DroneLiveView(LeafSystem):
-    """Live Meshcat view of the tilting quadrotor (ports in the module docstring)."""
+    """Live Meshcat view of the tilting quadrotor (what it draws: the module docstring).
+
+    .. pydrake_system::
+
+        name: DroneLiveView
+        input_ports:
+        - state
+        - tilt_angles
+        - safety
+
+    - ``state`` (13): the plant state [p (m), v (m/s), q = [w, x, y, z], ω (rad/s)].
+    - ``tilt_angles`` (4): α_i of the rotors, rad.
+    - ``safety`` (3): [clearance (m), near-surface flag (0/1), tip clearance (m)], as
+      :class:`~tiltquad_drake.tilt.systems.safety.SafetyMonitor` gives it.
+    """
 
     def __init__(
         self,
@@ -51,7 +58,7 @@ class DroneLiveView(LeafSystem):
         self._trail_every = max(int(trail_every), 1)
         self._publishes = 0
         self._collided = False
-        self.DeclareVectorInputPort("state", 13)
+        self.DeclareVectorInputPort("state", STATE_SIZE)
         self.DeclareVectorInputPort("tilt_angles", 4)
         self.DeclareVectorInputPort("safety", 3)
         self.DeclarePeriodicPublishEvent(publish_period_s, 0.0, self._publish)
@@ -59,17 +66,18 @@ class DroneLiveView(LeafSystem):
 
     def _publish(self, context: Context) -> EventStatus:
         x = self.get_input_port(0).Eval(context)
+        p = TiltState(x).position
         tilt = self.get_input_port(1).Eval(context)
         safety = self.get_input_port(2).Eval(context)
         scene, mc = self.scene, self.scene.meshcat
         scene.show(body_pose(x), tilt, bool(safety[1] > 0.5))
-        self._trail.append(np.array(x[0:3]))
+        self._trail.append(np.array(p))
         self._publishes += 1
         if self._publishes % self._trail_every == 0:
             scene.set_trail(np.asarray(self._trail))
         if safety[0] <= 0.0 and not self._collided:
             self._collided = True
-            scene.add_collision(x[0:3], scene.room.cylinder_clearance(x[0:3]).obstacle)
+            scene.add_collision(p, scene.room.cylinder_clearance(p).obstacle)
             scene.show_collision(True)
         mc.SetSimulationTime(context.get_time())
         return EventStatus.Succeeded()

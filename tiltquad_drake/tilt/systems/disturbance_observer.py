@@ -15,9 +15,10 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 
 from tiltquad_drake.core.quaternion import rotation_matrix
 from tiltquad_drake.core.validation import require_in_range, require_positive
+from tiltquad_drake.tilt.dynamics import STATE_SIZE, TiltState
 from tiltquad_drake.tilt.params import TiltQuadParams
 
-_D, _COMP, _X_PREV, _READY = slice(0, 3), slice(3, 6), slice(6, 19), 19
+_D, _COMP, _X_PREV, _READY = slice(0, 3), slice(3, 6), slice(6, 6 + STATE_SIZE), 6 + STATE_SIZE
 
 
 @dataclasses.dataclass
@@ -53,7 +54,7 @@ class ForceDisturbanceObserver(LeafSystem):
         - wrench
         - estimate
 
-    - ``state`` (13): the (measured) plant state.
+    - ``state`` (13): the (measured) plant state [p (m), v (m/s), q = [w, x, y, z], ω (rad/s)].
     - ``wrench`` in (6): the controller's body wrench f (N), τ (N·m).
     - ``wrench`` out (6): [f − R(q_k)ᵀ d̂_k, τ], the cancellation held between updates.
     - ``estimate`` (3): d̂ (N, world frame).
@@ -74,9 +75,9 @@ class ForceDisturbanceObserver(LeafSystem):
         self._mass = params.mass_kg
         self._gravity = np.array([0.0, 0.0, -params.gravity_m_s2])
         self._period = require_positive("period_s", period_s)
-        self._state = self.DeclareVectorInputPort("state", 13)
+        self._state = self.DeclareVectorInputPort("state", STATE_SIZE)
         self._wrench = self.DeclareVectorInputPort("wrench", 6)
-        self._xd = self.DeclareDiscreteState(20)
+        self._xd = self.DeclareDiscreteState(_READY + 1)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self.DeclareVectorOutputPort("wrench", 6, self._calc_wrench)
         self.DeclareVectorOutputPort(
@@ -88,15 +89,16 @@ class ForceDisturbanceObserver(LeafSystem):
         s = context.get_discrete_state(self._xd).CopyToVector()
         if not np.all(np.isfinite(x)):
             return
+        now = TiltState(x)
         if s[_READY]:
-            x_prev = s[_X_PREV]
+            prev = TiltState(s[_X_PREV])
             applied = np.asarray(self._wrench.Eval(context), float)[0:3] - s[_COMP]
-            accel = rotation_matrix(x_prev[6:10]) @ applied / self._mass + self._gravity
-            predicted_v = x_prev[3:6] + self._period * (accel + s[_D] / self._mass)
-            innovation = self._mass * (x[3:6] - predicted_v) / self._period
+            accel = rotation_matrix(prev.quaternion) @ applied / self._mass + self._gravity
+            predicted_v = prev.velocity + self._period * (accel + s[_D] / self._mass)
+            innovation = self._mass * (now.velocity - predicted_v) / self._period
             limit = self._config.max_force_n
             s[_D] = np.clip(s[_D] + self._config.gain * innovation, -limit, limit)
-        s[_COMP] = rotation_matrix(x[6:10]).T @ s[_D]
+        s[_COMP] = rotation_matrix(now.quaternion).T @ s[_D]
         s[_X_PREV] = x
         s[_READY] = 1.0
         discrete.get_mutable_vector(self._xd).SetFromVector(s)

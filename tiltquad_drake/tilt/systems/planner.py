@@ -1,6 +1,7 @@
-"""WaypointPlanner: the reference trajectory of the report's section 1.3 (REFERENCE.md recipe).
+"""WaypointPlanner: the reference trajectory of the report's section 1.3.
 
-Recipe (defaults = the authors' code), per axis:
+Recipe (the authors' MATLAB code ``colandrea02/NMPC_for_tilting_quadrotor``; its values are the
+defaults), per axis:
 
 1. not-a-knot cubic spline through the waypoints at their times (MATLAB ``spline``;
    ``scipy.interpolate.CubicSpline(bc_type="not-a-knot")``), sampled on
@@ -20,7 +21,7 @@ spaced (t_last − t_0)/(n_s − 1) = 20/799 s in spline time, so on this grid t
 799/800 as long: waypoint i is reached at t_0 + (t_i − t_0)·(n_s − 1)/n_s (the last at 19.975 s,
 not 20 s), and the hold starts at sample 800 = 20.0 s. This is the only choice in which positions
 and velocities agree (placing samples at their spline times would make every velocity 0.125 %
-too large), and it reproduces REFERENCE.md's facts on the 1000-sample grid exactly: lowest point
+too large), and on the 1000-sample grid it gives these values of the path exactly: lowest point
 0.0448 m at sample 130 = 3.250 s, highest 3.809 m at 14.075 s (14.09 s in spline time), crossing
 y = 5 at z = 2.093 m. Between samples the reference is linear in time (exact at multiples of Ts,
 where the controller samples it); before t_0 it holds the first sample, after the end the last.
@@ -44,7 +45,7 @@ from scipy.interpolate import CubicSpline
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.validation import require_finite, require_nonnegative, require_positive
-from tiltquad_drake.tilt.dynamics import STATE_SIZE
+from tiltquad_drake.tilt.dynamics import POSITION, STATE_SIZE, VELOCITY, TiltState
 from tiltquad_drake.tilt.room import (
     DEFAULT_ROOM,
     DRONE_HALF_HEIGHT_M,
@@ -231,14 +232,13 @@ class WaypointPlanner(LeafSystem):
         - reference_horizon
 
     - ``reference`` (13): the reference state at the context time: position (m), velocity (m/s),
-      identity quaternion [1, 0, 0, 0], zero angular rate (rad/s); layout of
-      :mod:`tiltquad_drake.tilt.dynamics`.
+      identity quaternion [1, 0, 0, 0], zero angular rate (rad/s); the layout of
+      :class:`~tiltquad_drake.tilt.dynamics.TiltState`.
     - ``reference_horizon`` (13·N): the references at t + Ts, …, t + N·Ts stacked in that order.
 
     The outputs depend on time only. :meth:`reference_at` gives the same values without a context.
     Construction warns (:class:`~tiltquad_drake.tilt.room.ClearanceWarning`) when the path passes
-    closer
-    to an obstacle than the drone's radius.
+    closer to an obstacle than the drone's radius.
     """
 
     def __init__(self, params: PlannerParams | None = None, room: Room | None = None) -> None:
@@ -269,9 +269,10 @@ class WaypointPlanner(LeafSystem):
         )
         vel = np.gradient(pos, Ts, axis=0)
         table = np.zeros((pos.shape[0], STATE_SIZE))
-        table[:, 0:3] = pos
-        table[:, 3:6] = vel
-        table[:, 6] = 1.0
+        samples = TiltState(table.T)
+        samples.position = pos.T
+        samples.velocity = vel.T
+        samples.q_w = 1.0
         self._raw = raw
         self._table = table
         self._acc = np.gradient(vel, Ts, axis=0)
@@ -350,12 +351,12 @@ class WaypointPlanner(LeafSystem):
     @property
     def positions_m(self) -> np.ndarray:
         """Smoothed reference positions (m), shape (n, 3)."""
-        return self._table[:, 0:3]
+        return self._table[:, POSITION]
 
     @property
     def velocities_m_s(self) -> np.ndarray:
         """Reference velocities (m/s), central differences of the positions, shape (n, 3)."""
-        return self._table[:, 3:6]
+        return self._table[:, VELOCITY]
 
     @property
     def accelerations_m_s2(self) -> np.ndarray:

@@ -18,6 +18,7 @@ from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.validation import check_input_vector, require_length, require_nonnegative
 from tiltquad_drake.tilt.dynamics import (
     INPUT_SIZE,
+    POSITION,
     QUATERNION,
     STATE_SIZE,
     hover_state,
@@ -42,13 +43,12 @@ class TiltQuadrotorPlant(LeafSystem):
         - state
         - pose
 
-    Ports (SI units):
-
     - ``wrench`` (6): body-frame force f (N) and torque τ (N·m) about the centre of mass.
     - ``disturbance_force`` (3): world-frame force Δf (N), e.g. wind. May stay unconnected; it
       then counts as zero.
     - ``state`` (13): x = [p (world, ENU, m), v (world, m/s), q = [w, x, y, z] (body→world),
-      ω (body, rad/s)]: the continuous state with q divided by |q| (see below).
+      ω (body, rad/s)]: the continuous state with q divided by |q| (see below); read it by name
+      with :class:`~tiltquad_drake.tilt.dynamics.TiltState`.
     - ``pose`` (abstract ``RigidTransform``): X_WB, body pose in the world, for visualisation;
       its quaternion is normalised.
 
@@ -165,7 +165,7 @@ class TiltQuadrotorPlant(LeafSystem):
     def _calc_pose(self, context: Context, output: AbstractValue) -> None:
         x = context.get_continuous_state_vector().CopyToVector()
         q = x[QUATERNION]
-        output.set_value(RigidTransform(Quaternion(q / np.linalg.norm(q)), x[0:3]))
+        output.set_value(RigidTransform(Quaternion(q / np.linalg.norm(q)), x[POSITION]))
 
     def _normalize_quaternion(self, context: Context, state: State) -> EventStatus:
         xc = state.get_mutable_continuous_state().get_mutable_vector()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
+from tiltquad_drake.tilt.dynamics import POSITION, STATE_SIZE
 from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room, near_surface_from_distances
 from tiltquad_drake.tilt.safety_config import SafetyConfig
 
@@ -24,10 +25,11 @@ class SafetyMonitor(LeafSystem):
         output_ports:
         - safety
 
-    ``state`` (13) is the plant state. ``safety`` (3) = [clearance (m) of the vertical collision
-    cylinder (radius r, half-height h of :class:`SafetyConfig`; ≤ 0 is a collision), near-surface
-    flag (1 when within 0.5 m of a wall laterally or 0.25 m of floor/ceiling, else 0), clearance
-    (m) of a cylinder of the tip radius l + ρ (reported, never stops the run)].
+    - ``state`` (13): the plant state; only the position p (world, m) is used.
+    - ``safety`` (3): [clearance (m) of the vertical collision cylinder (radius r, half-height h
+      of :class:`SafetyConfig`; ≤ 0 is a collision), near-surface flag (1 when within 0.5 m of a
+      wall laterally or 0.25 m of floor/ceiling, else 0), clearance (m) of a cylinder of the tip
+      radius l + ρ (reported, never stops the run)].
 
     The simulator's monitor (see :func:`tiltquad_drake.tilt.run.collision_monitor`) reads this port;
     :meth:`obstacle_at` names the nearest obstacle for the log.
@@ -40,7 +42,7 @@ class SafetyMonitor(LeafSystem):
         self._tip_radius = tip_radius_m
         self._radii = np.array([config.collision_radius_m, tip_radius_m, 0.0])
         self._half_heights = np.array([config.collision_half_height_m] * 2 + [0.0])
-        self._state = self.DeclareVectorInputPort("state", 13)
+        self._state = self.DeclareVectorInputPort("state", STATE_SIZE)
         self.DeclareVectorOutputPort("safety", 3, self._calc_safety)
 
     def _clearances(self, p: np.ndarray) -> tuple[float, bool, float]:
@@ -52,7 +54,7 @@ class SafetyMonitor(LeafSystem):
         return float(d[0].min()), bool(near), float(d[1].min())
 
     def _calc_safety(self, context: Context, output: BasicVector) -> None:
-        p = self._state.Eval(context)[0:3]
+        p = self._state.Eval(context)[POSITION]
         if not np.all(np.isfinite(p)):
             output.SetFromVector([-np.inf, 1.0, -np.inf])
             return

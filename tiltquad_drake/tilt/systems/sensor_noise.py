@@ -8,6 +8,7 @@ from pydrake.systems.framework import BasicVector, Context, DiscreteValues, Leaf
 
 from tiltquad_drake.core.random_sequence import NormalSequence
 from tiltquad_drake.core.validation import require_nonnegative, require_positive
+from tiltquad_drake.tilt.dynamics import STATE_SIZE, TiltState
 
 _NOISE_STREAM = 1  # independent of the wind's stream 0 under the same seed
 
@@ -51,6 +52,9 @@ class StateNoise(LeafSystem):
         output_ports:
         - measured_state
 
+    - ``state`` (13): the plant state [p (m), v (m/s), q = [w, x, y, z], ω (rad/s)].
+    - ``measured_state`` (13): the same state with the noise added, q still of unit norm.
+
     Position and velocity get additive noise (m, m/s); the attitude is rotated by a small random
     rotation vector of the given σ per axis (rad), q ← q ⊗ exp(δθ/2), and renormalised, so the
     measured quaternion stays a unit quaternion; the body rate gets additive noise (rad/s). A
@@ -73,11 +77,11 @@ class StateNoise(LeafSystem):
         )
         self._normals = NormalSequence(seed, 12, stream=_NOISE_STREAM)
         self._period = c.period_s
-        self._state = self.DeclareVectorInputPort("state", 13)
+        self._state = self.DeclareVectorInputPort("state", STATE_SIZE)
         self._xd = self.DeclareDiscreteState(12)
         self.DeclareInitializationDiscreteUpdateEvent(self._draw)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._draw)
-        self.DeclareVectorOutputPort("measured_state", 13, self._calc_measured)
+        self.DeclareVectorOutputPort("measured_state", STATE_SIZE, self._calc_measured)
 
     def _draw(self, context: Context, discrete_state: DiscreteValues) -> None:
         k = max(int(np.floor(context.get_time() / self._period + 1e-9)), 0)
@@ -85,15 +89,18 @@ class StateNoise(LeafSystem):
 
     def _calc_measured(self, context: Context, output: BasicVector) -> None:
         x = np.array(self._state.Eval(context))
-        n = context.get_discrete_state(self._xd).value()
-        x[0:6] += n[0:6]
+        measured = TiltState(x)
+        n = context.get_discrete_state(self._xd).value()  # [δp, δv, δθ, δω], 3 each
+        measured.position += n[0:3]
+        measured.velocity += n[3:6]
         half = 0.5 * n[6:9]
         angle = np.linalg.norm(half)
         if angle > 0:
             w, v = np.cos(angle), np.sin(angle) * half / angle
-            qw, qv = x[6], x[7:10]
-            x[6] = qw * w - qv @ v
-            x[7:10] = qw * v + w * qv + np.cross(qv, v)
-            x[6:10] /= np.linalg.norm(x[6:10])
-        x[10:13] += n[9:12]
+            q = measured.quaternion
+            qw, qv = q[0], q[1:4]
+            q[0] = qw * w - qv @ v
+            q[1:4] = qw * v + w * qv + np.cross(qv, v)
+            q /= np.linalg.norm(q)
+        measured.angular_velocity += n[9:12]
         output.SetFromVector(x)
