@@ -25,6 +25,7 @@ import numpy as np
 from tiltquad_drake.illumination.control.constraints import paper_bounds
 from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, TIMING_FIELDS
 from tiltquad_drake.illumination.scenario import IlluminationScenario
+from tiltquad_drake.illumination.systems.plant import IlluminationState
 from tiltquad_drake.tilt.metrics import percentiles_ms
 
 UNITS = {
@@ -82,16 +83,16 @@ def _rms_derivative(t: np.ndarray, y: np.ndarray, order: int) -> float:
 
 
 def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) -> dict:
-    """All metrics of a run; keys as listed in issue 5 (plus a few more), ``units`` included."""
-    t, x, u = log["time"], log["state"], log["u"]
-    ref, pose = log["reference"], log["vehicle_pose"]
+    """All metrics of a run (the definitions are in the module docstring), with ``units``."""
+    t, u, pose = log["time"], log["u"], log["vehicle_pose"]
+    x, ref = IlluminationState(log["state"].T), IlluminationState(log["reference"].T)
     stats, timing = log["solver_stats"], log["timing"]
     mode, lamp, task = config.mpc.mode, config.lamp, config.task
     quad, mpc = config.quadrotor, config.mpc
     applied = slice(1, None)  # u[0] is the initial value, applied over no interval
     du = u[applied] - quad.hover_input()
     effort = float(np.sum(du * du) * mpc.period_s)
-    err = x[:, [0, 2, 4]] - ref[:, [0, 2, 4]]
+    err = np.column_stack([x.x - ref.x, x.y - ref.y, x.z - ref.z])
     illum = log["illuminance"]
     spot_rel = log["spot"][:, :2] - pose[:, :2]
     spot_dist = np.linalg.norm(spot_rel, axis=1)
@@ -106,8 +107,8 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
     if mode == "paper":
         pb = paper_bounds(task, lamp, warn=False)
         height_bound, pitch_bound = pb.height_max_m, pb.pitch_max_rad
-        viol.append(np.maximum(0.0, (x[applied, 4] - height_bound) / height_bound))
-        viol.append(np.maximum(0.0, (np.abs(x[applied, 8]) - pitch_bound) / pitch_bound))
+        viol.append(np.maximum(0.0, (x.z[applied] - height_bound) / height_bound))
+        viol.append(np.maximum(0.0, (np.abs(x.theta[applied]) - pitch_bound) / pitch_bound))
     elif mode == "exact":
         height_bound = math.sqrt(lamp.intensity_cd / E0)
         viol.append(illum_viol[applied])
@@ -125,9 +126,9 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
         "torque_effort": float(np.sum(du[:, 1:] ** 2) * mpc.period_s),
         "overshoot": {axis: _overshoot(err[:, i]) for i, axis in enumerate("xyz")},
         "position_error_final": float(np.linalg.norm(err[-1])),
-        "yaw_final": float(x[-1, 10]),
-        "max_height": float(x[:, 4].max()),
-        "min_height": float(x[:, 4].min()),
+        "yaw_final": float(x.psi[-1]),
+        "max_height": float(x.z.max()),
+        "min_height": float(x.z.min()),
         "height_bound": height_bound,
         "height_bound_illuminance": math.sqrt(lamp.intensity_cd / E0),
         # Distance below the height at which the spot would get exactly E0, given the beam's
@@ -137,12 +138,12 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
             np.min(
                 math.sqrt(lamp.intensity_cd / E0)
                 * np.cos(np.minimum(log["off_nadir_angle"], math.pi / 2)) ** 1.5
-                - x[:, 4]
+                - x.z
             )
         ),
-        "max_pitch": float(np.abs(x[:, 8]).max()),
+        "max_pitch": float(np.abs(x.theta).max()),
         "pitch_bound": pitch_bound,
-        "max_roll": float(np.abs(x[:, 6]).max()),
+        "max_roll": float(np.abs(x.phi).max()),
         "max_off_nadir": float(log["off_nadir_angle"].max()),
         "constraint_violation_max": float(max(np.max(v) for v in viol)),
         "illumination_violation_max": float(illum_viol.max()),

@@ -1,4 +1,5 @@
-"""Metrics of a tilting-quadrotor run, computed from its log (see :mod:`.log_format`)."""
+"""Metrics of a tilting-quadrotor run, computed from its log (see
+:mod:`tiltquad_drake.core.log_format`)."""
 
 from __future__ import annotations
 
@@ -7,29 +8,38 @@ from typing import Any
 import numpy as np
 
 from tiltquad_drake.tilt.control.interface import STATUS_SUCCESS
+from tiltquad_drake.tilt.dynamics import TiltState
+
+
+def _views(log: dict[str, np.ndarray]) -> tuple[TiltState, TiltState]:
+    """The logged state and reference as time series (a group is k × n, its ``.T`` n × k)."""
+    return TiltState(log["state"].T), TiltState(log["reference"].T)
 
 
 def position_error(log: dict[str, np.ndarray]) -> np.ndarray:
     """‖p − p_ref‖ (m) per sample."""
-    return np.linalg.norm(log["state"][:, 0:3] - log["reference"][:, 0:3], axis=1)
+    x, ref = _views(log)
+    return np.linalg.norm(x.position.T - ref.position.T, axis=1)
 
 
 def velocity_error(log: dict[str, np.ndarray]) -> np.ndarray:
     """‖v − v_ref‖ (m/s) per sample."""
-    return np.linalg.norm(log["state"][:, 3:6] - log["reference"][:, 3:6], axis=1)
+    x, ref = _views(log)
+    return np.linalg.norm(x.velocity.T - ref.velocity.T, axis=1)
 
 
 def orientation_error(log: dict[str, np.ndarray]) -> np.ndarray:
     """Rotation angle (rad) between attitude and reference attitude per sample (q ≡ −q)."""
-    q = log["state"][:, 6:10]
-    r = log["reference"][:, 6:10]
+    x, ref = _views(log)
+    q, r = x.quaternion.T, ref.quaternion.T
     dot = np.abs(np.sum(q * r, axis=1)) / (np.linalg.norm(q, axis=1) * np.linalg.norm(r, axis=1))
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
 
 
 def angular_velocity_error(log: dict[str, np.ndarray]) -> np.ndarray:
     """‖ω − ω_ref‖ (rad/s) per sample."""
-    return np.linalg.norm(log["state"][:, 10:13] - log["reference"][:, 10:13], axis=1)
+    x, ref = _views(log)
+    return np.linalg.norm(x.angular_velocity.T - ref.angular_velocity.T, axis=1)
 
 
 def percentiles_ms(seconds: np.ndarray) -> dict[str, float | None]:
