@@ -13,10 +13,12 @@ from __future__ import annotations
 import dataclasses
 import gc
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
+import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, EventStatus
+from pydrake.systems.primitives import VectorLogSink
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.simulator_settings import SimulatorSettings
@@ -104,3 +106,22 @@ def simulate(
     if progress is not None:
         progress(root.get_time())
     return Outcome(simulator, stopped[0] if stopped else None, failure, wall)
+
+
+def collect_logs(
+    loggers: Mapping[str, VectorLogSink], context: Context, *, flatten_scalars: bool = False
+) -> dict[str, np.ndarray]:
+    """Every logger's samples in the root ``context`` as (T, n) arrays, plus ``time`` (T,).
+
+    All loggers sample on one grid; a run stopped by an exception can leave the logger that
+    raised one sample short, so every signal is cut to the samples all of them have.
+    ``flatten_scalars`` stores a 1-wide signal as (T,).
+    """
+    logs = {name: logger.FindLog(context) for name, logger in loggers.items()}
+    count = min(log.num_samples() for log in logs.values())
+    first = next(iter(logs.values()))
+    out = {"time": np.array(first.sample_times()[:count])}
+    for name, log in logs.items():
+        values = np.array(log.data()[:, :count]).T
+        out[name] = values[:, 0] if flatten_scalars and values.shape[1] == 1 else values
+    return out

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
-from tiltquad_drake.core.simulation import simulate
+from tiltquad_drake.core.simulation import collect_logs, simulate
 from tiltquad_drake.core.validation import require_positive
 from tiltquad_drake.core.vehicle import Progress, RunResult
 from tiltquad_drake.illumination.control.linear_model import grid_yaw
@@ -135,12 +135,7 @@ def collect_log(
 ) -> dict[str, np.ndarray]:
     """Logger contents in the root ``context`` as arrays (N×n; 1-wide signals flattened),
     plus the follow reference."""
-    log: dict[str, np.ndarray] = {}
-    for key, logger in systems.loggers.items():
-        data = logger.FindLog(context)
-        log.setdefault("time", np.array(data.sample_times()))
-        values = np.array(data.data()).T
-        log[key] = values[:, 0] if values.shape[1] == 1 else values
+    log = collect_logs(systems.loggers, context, flatten_scalars=True)
     step = math.radians(config.mpc.relinearize_yaw_step_deg)
     ref = np.zeros_like(log["state"])
     for k, (pose, vel, x) in enumerate(

@@ -22,7 +22,7 @@ import numpy as np
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
 from tiltquad_drake.core.log_format import pack_meta
-from tiltquad_drake.core.simulation import simulate
+from tiltquad_drake.core.simulation import collect_logs, simulate
 from tiltquad_drake.core.vehicle import Progress, RunResult
 from tiltquad_drake.tilt.diagram import TiltDiagram, build_tilt_diagram
 from tiltquad_drake.tilt.dynamics import hover_state
@@ -110,11 +110,7 @@ def _controller_value(built: TiltDiagram, root: Any, method: str, default: Any) 
 
 
 def _collect_log(built: TiltDiagram, root: Any) -> dict[str, np.ndarray]:
-    log: dict[str, np.ndarray] = {}
-    for name, logger in built.loggers.items():
-        data = logger.FindLog(root)
-        log["time"] = data.sample_times().copy()
-        log[name] = data.data().T.copy()
+    log = collect_logs(built.loggers, root)
     if "solver_stats" not in log:  # open loop: no solver
         log["solver_stats"] = np.zeros((log["time"].size, 4))
     return log

@@ -1,0 +1,58 @@
+"""The ``tiltquad`` command and the scripts that wrap it: same flags, one-line errors."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tiltquad_drake.core.cli import commands, main
+
+REPO = Path(__file__).resolve().parents[2]
+SIMULATE_FLAGS = ("--out", "--solver", "--input-target", "--seed", "--duration", "--quiet",
+                  "--meshcat", "--no-figures", "--no-replay")  # fmt: skip
+SCRIPTS = {"simulate.py": "simulate", "replay.py": "replay", "campaign.py": "campaign",
+           "compare.py": "compare", "compare_illumination.py": "compare-illumination",
+           "render_diagrams.py": "render-diagrams"}  # fmt: skip
+
+
+def test_every_script_wraps_one_subcommand() -> None:
+    assert set(SCRIPTS.values()) == set(commands())
+    for script, command in SCRIPTS.items():
+        lines = [ln for ln in (REPO / "scripts" / script).read_text().splitlines()
+                 if ln.strip() and not ln.startswith((" ", '"""')) and '"""' not in ln]  # fmt: skip
+        code = [ln for ln in lines if not ln.startswith(("python", "Re-running", "`tiltquad"))]
+        assert len(code) == 2 and f'run_command("{command}"' in code[1], script
+
+
+@pytest.mark.parametrize("script", sorted(SCRIPTS))
+def test_the_script_and_the_subcommand_have_the_same_flags(script: str, capsys) -> None:
+    text = subprocess.run([sys.executable, str(REPO / "scripts" / script), "--help"],
+                          capture_output=True, text=True, check=True).stdout  # fmt: skip
+    with pytest.raises(SystemExit) as exit_info:
+        main([SCRIPTS[script], "--help"])
+    assert exit_info.value.code == 0
+    sub = capsys.readouterr().out
+    assert set(re.findall(r"--[a-z-]+", text)) == set(re.findall(r"--[a-z-]+", sub))
+    if script == "simulate.py":
+        assert set(SIMULATE_FLAGS) <= set(re.findall(r"--[a-z-]+", sub))
+
+
+def test_no_command_or_a_bad_one_is_one_line_and_exit_2(capsys) -> None:
+    assert main([]) == 2 and "usage: tiltquad" in capsys.readouterr().out
+    assert main(["fly"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "command must be one of" in err and "'fly'" in err
+
+
+def test_a_shipped_scenario_is_found_by_name_and_a_wrong_name_lists_them(tmp_path, capsys) -> None:
+    assert main(["simulate", "nowhere", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "tilt_nominal" in err and "illumination_curved" in err
+    out = tmp_path / "o"
+    argv = ["simulate", "tilt_open_loop", "--duration", "0.2", "--out", str(out), "--quiet",
+            "--no-figures", "--no-replay"]  # fmt: skip
+    assert main(argv) == 0 and (out / "log.npz").is_file()

@@ -1,0 +1,116 @@
+"""The vehicle registry and the one run contract both vehicles implement.
+
+Consumers (the command line, campaigns, replay, renderings) ask the registry; none of them
+names a vehicle, so a third vehicle is a package and a registration. Both vehicles' runs take
+the same arguments, return the same result type, and survive an exception inside the
+simulation with the log and metrics written up to that point.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import inspect
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tiltquad_drake
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.log_format import load_log
+from tiltquad_drake.core.vehicle import RunResult, Vehicle
+from tiltquad_drake.vehicles import VEHICLES, Scenario, load_scenario, vehicle
+
+PACKAGE = Path(tiltquad_drake.__file__).resolve().parent
+#: Modules that must not know any vehicle: they ask the registry.
+CONSUMERS = sorted(p for d in ("core", "campaign", "viz") for p in (PACKAGE / d).glob("*.py"))
+SHORT = {"tilt": "tilt_nominal", "illumination": "illumination_constrained"}
+
+
+def test_registry_names_match_the_scenario_sections() -> None:
+    sections = {f.name for f in dataclasses.fields(Scenario)}
+    for name in VEHICLES:
+        assert isinstance(vehicle(name), Vehicle) and vehicle(name).name == name
+        assert name in sections
+    with pytest.raises(ConfigError, match=r"vehicle must be one of \['tilt', 'illumination'\]"):
+        vehicle("boat")
+
+
+def test_a_scenario_needs_exactly_one_vehicle_section() -> None:
+    with pytest.raises(ConfigError, match="exactly one of 'tilt' or 'illumination'"):
+        Scenario(name="x").validate()
+    assert load_scenario("tilt_nominal").kind == "tilt"
+    assert load_scenario("illumination_curved.yaml").kind == "illumination"
+
+
+@pytest.mark.parametrize("module", CONSUMERS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_consumers_never_name_a_vehicle(module: Path) -> None:
+    """No string constant equal to a vehicle name (``kind == "tilt"``) outside the vehicles."""
+    tree = ast.parse(module.read_text())
+    named = [
+        (node.lineno, node.value)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Constant) and node.value in VEHICLES
+    ]
+    assert not named, f"{module.name} branches on a vehicle name at {named}"
+
+
+def test_both_runs_take_the_same_arguments() -> None:
+    signatures = {inspect.signature(vehicle(n).run) for n in VEHICLES}
+    assert len(signatures) == 1
+    (signature,) = signatures
+    assert list(signature.parameters)[2:] == [
+        "duration_s", "progress", "figures", "replay", "meshcat"
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize("name", sorted(VEHICLES))
+def test_run_returns_a_run_result_and_reports_progress(name: str, tmp_path: Path) -> None:
+    seen: list[float] = []
+    result = vehicle(name).run(
+        load_scenario(SHORT[name]), tmp_path, duration_s=0.6, progress=seen.append,
+        figures=False, replay=False,
+    )  # fmt: skip
+    assert isinstance(result, RunResult) and result.metrics["completed"]
+    assert {p.name for p in result.files} == {"log.npz", "timing.npz", "metrics.json"}
+    signals, meta = load_log(tmp_path / "log.npz")
+    assert meta["kind"] == name and signals["time"][-1] == pytest.approx(0.6, abs=0.05)
+    assert seen[0] == 0.0 and seen[-1] == pytest.approx(0.6) and seen == sorted(seen)
+
+
+def _failing_after(system_type: type, method: str, t_fail: float, monkeypatch) -> None:
+    """Make ``system_type.method`` raise a RuntimeError once simulated time passes ``t_fail``."""
+    original = getattr(system_type, method)
+
+    def failing(self, context, *args):
+        if context.get_time() > t_fail:
+            raise RuntimeError("injected fault")
+        return original(self, context, *args)
+
+    monkeypatch.setattr(system_type, method, failing)
+
+
+@pytest.mark.parametrize("name", sorted(VEHICLES))
+def test_an_exception_in_the_simulation_ends_the_run_not_the_program(
+    name: str, tmp_path: Path, monkeypatch
+) -> None:
+    if name == "tilt":
+        from tiltquad_drake.tilt.systems.aero_effects import AerodynamicEffects as System
+
+        method = "_calc_wrench"  # evaluated at every integrator step
+    else:
+        from tiltquad_drake.illumination.systems.lamp import Lamp as System
+
+        method = "_calc_spot"  # evaluated by its logger at every controller period
+    _failing_after(System, method, 0.3, monkeypatch)
+    result = vehicle(name).run(
+        load_scenario(SHORT[name]), tmp_path, duration_s=2.0, figures=False, replay=False
+    )
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics == json.loads(json.dumps(result.metrics))
+    assert not metrics["completed"] and "RuntimeError" in metrics["failure"]
+    assert "injected fault" in metrics["failure"]
+    signals, meta = load_log(tmp_path / "log.npz")
+    assert 0.25 <= signals["time"][-1] <= 0.35 and np.all(np.isfinite(signals["state"]))
