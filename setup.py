@@ -7,7 +7,10 @@ package needs code, because ``packages.find`` cannot list a folder outside the p
 from setuptools import find_packages, setup
 
 setup(
-    packages=[*find_packages(include=["tiltquad_drake", "tiltquad_drake.*"]), "tiltquad_drake.diagrams"],
+    packages=[
+        *find_packages(include=["tiltquad_drake", "tiltquad_drake.*"]),
+        "tiltquad_drake.diagrams",
+    ],
     package_dir={"tiltquad_drake.diagrams": "diagrams"},
     package_data={"tiltquad_drake.diagrams": ["*.yaml", "*.dot"]},
 )

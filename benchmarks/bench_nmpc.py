@@ -40,9 +40,9 @@ def run_one(solver: str, duration: float) -> dict:
     """Simulate the nominal scenario with ``solver`` in this process; return its figures."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     sys.path.insert(0, str(REPO))
-    from tiltquad_drake.vehicles import load_scenario
     from tiltquad_drake.tilt import metrics
     from tiltquad_drake.tilt.run import simulate_tilt
+    from tiltquad_drake.vehicles import load_scenario
 
     scenario = load_scenario(SCENARIO)
     scenario.tilt.nmpc.solver = solver

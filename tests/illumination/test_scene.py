@@ -123,7 +123,7 @@ def test_recording_matches_the_log(run, tmp_path) -> None:
     assert dim.any() and not dim.all()  # the warning colour switches in this run
     assert _held(anim[f"{P}/spot/dim"][".visible"], n) == dim.tolist()
     assert _held(anim[f"{P}/spot/lit"][".visible"], n) == (~dim).tolist()
-    assert all(".color" not in tracks for tracks in anim.values())  # issue 20879
+    assert all(".color" not in tracks for tracks in anim.values())  # Drake #20879
 
 
 def test_cone_reaches_the_lit_ellipse() -> None:

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from tiltquad_drake.core.log_format import load_log
-from tiltquad_drake.vehicles import Scenario, load_scenario
 from tiltquad_drake.tilt import metrics
 from tiltquad_drake.tilt.run import run_tilt, simulate_tilt
+from tiltquad_drake.vehicles import Scenario, load_scenario
 
 DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 

@@ -11,7 +11,6 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.vehicles import load_scenario
 from tiltquad_drake.tilt import metrics
 from tiltquad_drake.tilt.dynamics import hover_state
 from tiltquad_drake.tilt.params import TiltQuadParams
@@ -21,6 +20,7 @@ from tiltquad_drake.tilt.systems.disturbance_observer import (
     ObserverConfig,
 )
 from tiltquad_drake.tilt.systems.plant import TiltQuadrotorPlant
+from tiltquad_drake.vehicles import load_scenario
 
 TS = 0.025
 DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"

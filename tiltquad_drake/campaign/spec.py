@@ -36,7 +36,7 @@ import yaml
 
 from tiltquad_drake.campaign.variations import Choice, all_axes, build_axis, content_key
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.scenario import yaml_safe_load
+from tiltquad_drake.core.scenario import parse_yaml, yaml_safe_load
 from tiltquad_drake.vehicles import Scenario, parse_scenario
 
 TOP_KEYS = ("campaign", "description", "scenario", "duration_s", "set", "groups")
@@ -103,10 +103,7 @@ def parse_campaign(
     limit: int | None = None,
 ) -> Campaign:
     """Parse campaign YAML text (see :func:`load_campaign`); ``limit`` keeps the first N runs."""
-    try:
-        raw = yaml_safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
+    raw = parse_yaml(text, source)
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: the top level must be a mapping with keys {list(TOP_KEYS)}")
     if "campaign" not in raw and "name" in raw:

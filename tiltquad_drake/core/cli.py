@@ -14,6 +14,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from tiltquad_drake.core.errors import ConfigError
 
@@ -73,20 +74,41 @@ def silence() -> None:
     logging.getLogger("drake").setLevel(logging.WARNING)
 
 
-def simulate_parser(prog: str = "tiltquad simulate") -> argparse.ArgumentParser:
-    from tiltquad_drake.tilt.control.config import SOLVERS
+def scenario_flags() -> dict[str, tuple[str, str, dict]]:
+    """The registered vehicles' ``simulate`` flags: flag -> (vehicle, field path, kwargs)."""
+    from tiltquad_drake.vehicles import VEHICLES, vehicle
 
+    return {
+        flag: (kind, field, options)
+        for kind in VEHICLES
+        for flag, (field, options) in vehicle(kind).scenario_flags.items()
+    }
+
+
+def apply_scenario_flags(scenario: Any, args: argparse.Namespace) -> None:
+    """Set the section fields the vehicle flags name; a flag of another vehicle is an error."""
+    for flag, (kind, field, _) in scenario_flags().items():
+        value = getattr(args, flag.lstrip("-").replace("-", "_"))
+        if value is None:
+            continue
+        if scenario.kind != kind:
+            raise ConfigError(f"{flag} applies to {kind} scenarios only")
+        *parents, leaf = field.split(".")
+        target = scenario.section
+        for name in parents:
+            target = getattr(target, name)
+        setattr(target, leaf, value)
+        target.validate()
+
+
+def simulate_parser(prog: str = "tiltquad simulate") -> argparse.ArgumentParser:
     p = OneLineParser(prog=prog, description="Simulate a scenario (a file, or a shipped name).")
     p.add_argument(
         "scenario", nargs="?", default="tilt_nominal", help="scenario YAML or shipped name"
     )
     p.add_argument("--out", type=Path, help="output folder (default out/<scenario name>/)")
-    p.add_argument("--solver", choices=SOLVERS, help="override the NMPC back end")
-    p.add_argument(
-        "--input-target",
-        choices=("zero", "hover"),
-        help="override the NMPC's input-cost target (zero: the reference code's)",
-    )
+    for flag, (_, _, options) in scenario_flags().items():
+        p.add_argument(flag, **options)
     p.add_argument("--seed", type=nonnegative_int, help="override the scenario's random_seed")
     p.add_argument("--duration", type=positive_float, help="simulate only this long (s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
@@ -114,14 +136,7 @@ def simulate_main(argv: Sequence[str] | None = None, prog: str = "tiltquad simul
         if args.seed is not None:
             scenario.random_seed = args.seed
             scenario.validate()
-        for flag, field in (("solver", "solver"), ("input_target", "input_target")):
-            value = getattr(args, flag)
-            if value is None:
-                continue
-            if scenario.tilt is None:
-                raise ConfigError(f"--{flag.replace('_', '-')} applies to tilt scenarios only")
-            setattr(scenario.tilt.nmpc, field, value)
-            scenario.tilt.nmpc.validate()
+        apply_scenario_flags(scenario, args)
         out = args.out or OUT_ROOT / scenario.name
         meshcat = None
         if args.meshcat:

@@ -29,6 +29,14 @@ def read_text(path: str | os.PathLike[str], what: str = "scenario file") -> str:
     return path.read_text()
 
 
+def parse_yaml(text: str, source: str) -> Any:
+    """The YAML document in ``text``, or one :class:`ConfigError` line naming ``source``."""
+    try:
+        return yaml_safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
+
+
 def load_typed(
     schema: type, text: str, source: str, *, what: str, required: tuple[str, ...] = ()
 ) -> tuple[dict, Any]:
@@ -36,10 +44,7 @@ def load_typed(
 
     Returns ``(raw mapping, typed object)``; every nested ``validate()`` has run.
     """
-    try:
-        raw = yaml_safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
+    raw = parse_yaml(text, source)
     if not isinstance(raw, dict):
         raise ConfigError(f"{source}: the top level must be a mapping of {what} fields")
     for key in required:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import importlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -47,26 +48,44 @@ class CampaignColumns:
     scatter_groups: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
 
+def _function(entry: str) -> Callable[..., Any]:
+    """The function named by ``"module:function"``, imported on first use."""
+    module, function = entry.split(":")
+    return getattr(importlib.import_module(module), function)
+
+
 class Vehicle(abc.ABC):
     """One vehicle: its diagram, run, log checks, campaign and replay.
 
     Its scenario section (a dataclass in ``<vehicle>/scenario.py``) provides
-    ``default_simulator()``, the integrator settings of a scenario that names none."""
+    ``default_simulator()``, the integrator settings of a scenario that names none. The run,
+    the recording and the live playback are the vehicle's own functions, named as
+    ``"module:function"`` and imported on first use (so loading a scenario imports no
+    simulation), with the signatures of :meth:`run`, :meth:`publish` and :meth:`play_live`.
+    """
 
     #: The scenario file's section and the log's ``meta["kind"]`` ("tilt", "illumination").
     name: str
+    #: ``run(scenario, out_dir, *, duration_s, progress, figures, replay, meshcat)``.
+    runner: str
+    #: ``publish(meshcat, signals, meta, *, html_path, fps)``.
+    publisher: str
+    #: ``play_live(meshcat, signals, meta, *, speed)``.
+    player: str
     #: The Graphviz renderings kept in ``diagrams/``: rendered name -> scenario file stem.
     rendered_diagrams: Mapping[str, str] = {}
     #: The campaign table's vehicle columns.
     campaign_columns: CampaignColumns
     #: The vehicle's own ``tiltquad`` subcommands: name -> "module:function(argv, prog)".
     commands: Mapping[str, str] = {}
+    #: ``tiltquad simulate`` flags that override a field of this vehicle's section:
+    #: flag -> (dotted field path in the section, ``add_argument`` keyword arguments).
+    scenario_flags: Mapping[str, tuple[str, dict[str, Any]]] = {}
 
     @abc.abstractmethod
     def build_diagram(self, scenario: Any, *, meshcat: Any = None) -> Any:
         """The scenario's closed loop; ``.diagram`` is the Drake ``Diagram``."""
 
-    @abc.abstractmethod
     def run(
         self,
         scenario: Any,
@@ -82,6 +101,15 @@ class Vehicle(abc.ABC):
         figures and ``replay.html`` into ``out_dir``. An exception inside the simulation stops
         the run, not the program: the log and metrics are written up to there, with
         ``completed: false`` and the reason in ``failure``."""
+        return _function(self.runner)(
+            scenario,
+            Path(out_dir),
+            duration_s=duration_s,
+            progress=progress,
+            figures=figures,
+            replay=replay,
+            meshcat=meshcat,
+        )
 
     @abc.abstractmethod
     def check_log(self, signals: Mapping[str, np.ndarray], where: str) -> None:
@@ -108,7 +136,6 @@ class Vehicle(abc.ABC):
         """Extra entries of a campaign's ``summary.json`` over its finished runs."""
         return {}
 
-    @abc.abstractmethod
     def publish(
         self,
         meshcat: Any,
@@ -118,9 +145,10 @@ class Vehicle(abc.ABC):
         html_path: str | Path | None = None,
         fps: float | None = None,
     ) -> Any:
-        """Record a saved log as a Meshcat animation (and ``replay.html`` when ``html_path``)."""
+        """Record a saved log as a Meshcat animation (and ``replay.html`` when ``html_path``);
+        ``meshcat`` None records in a short-lived loopback server."""
+        return _function(self.publisher)(meshcat, signals, meta, html_path=html_path, fps=fps)
 
-    @abc.abstractmethod
     def play_live(
         self,
         meshcat: Any,
@@ -130,3 +158,4 @@ class Vehicle(abc.ABC):
         speed: float = 1.0,
     ) -> int:
         """Show a saved log in a live Meshcat at ``speed`` × real time; return frames shown."""
+        return _function(self.player)(meshcat, signals, meta, speed=speed)

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.vehicle import Progress, RunResult, Vehicle
+from tiltquad_drake.core.vehicle import Vehicle
 from tiltquad_drake.illumination import campaign
 
 
@@ -18,6 +17,9 @@ class IlluminationVehicle(Vehicle):
 
     name = "illumination"
     rendered_diagrams = {"illumination_mpc": "illumination_constrained"}
+    runner = "tiltquad_drake.illumination.run:run_illumination"
+    publisher = "tiltquad_drake.illumination.scene.animation:publish_illumination_run"
+    player = "tiltquad_drake.illumination.scene.replay:play_live"
     commands = {"compare-illumination": "tiltquad_drake.illumination.compare:main"}
     campaign_columns = campaign.CAMPAIGN_COLUMNS
 
@@ -28,29 +30,6 @@ class IlluminationVehicle(Vehicle):
         config = scenario.illumination
         decorate = meshcat_decorator(meshcat, config.task.min_illuminance_lx)
         return build_illumination_diagram(config, decorate=decorate)
-
-    def run(
-        self,
-        scenario: Any,
-        out_dir: Path,
-        *,
-        duration_s: float | None = None,
-        progress: Progress | None = None,
-        figures: bool = True,
-        replay: bool = True,
-        meshcat: Any = None,
-    ) -> RunResult:
-        from tiltquad_drake.illumination.run import run_illumination
-
-        return run_illumination(
-            scenario,
-            out_dir,
-            duration_s=duration_s,
-            progress=progress,
-            figures=figures,
-            replay=replay,
-            meshcat=meshcat,
-        )
 
     def check_log(self, signals: Mapping[str, np.ndarray], where: str) -> None:
         from tiltquad_drake.illumination.scene.animation import check_signals
@@ -73,31 +52,6 @@ class IlluminationVehicle(Vehicle):
 
     def campaign_summary(self, ok_rows: list[dict[str, Any]]) -> dict[str, Any]:
         return campaign.summary(ok_rows)
-
-    def publish(
-        self,
-        meshcat: Any,
-        signals: Mapping[str, np.ndarray],
-        meta: Mapping[str, Any],
-        *,
-        html_path: str | Path | None = None,
-        fps: float | None = None,
-    ) -> Any:
-        from tiltquad_drake.illumination.scene.animation import publish_illumination_run
-
-        return publish_illumination_run(meshcat, signals, meta, html_path=html_path, fps=fps)
-
-    def play_live(
-        self,
-        meshcat: Any,
-        signals: Mapping[str, np.ndarray],
-        meta: Mapping[str, Any],
-        *,
-        speed: float = 1.0,
-    ) -> int:
-        from tiltquad_drake.illumination.scene.replay import play_live
-
-        return play_live(meshcat, signals, meta, speed=speed)
 
 
 VEHICLE = IlluminationVehicle()

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.vehicle import Progress, RunResult, Vehicle
+from tiltquad_drake.core.vehicle import Vehicle
 from tiltquad_drake.tilt import campaign
+from tiltquad_drake.tilt.control.config import INPUT_TARGETS, SOLVERS
 
 #: Signals every tilting-quadrotor log has, with their widths (``docs/formats.md``).
 LOG_SIGNALS: dict[str, int] = {
@@ -34,7 +34,20 @@ class TiltVehicle(Vehicle):
 
     name = "tilt"
     rendered_diagrams = {"tilt_open_loop": "tilt_open_loop", "tilt_nmpc": "tilt_nominal"}
+    runner = "tiltquad_drake.tilt.run:run_tilt"
+    publisher = "tiltquad_drake.tilt.scene.animation:publish_run"
+    player = "tiltquad_drake.tilt.scene.replay:play_live"
     commands = {"compare": "tiltquad_drake.tilt.compare:main"}
+    scenario_flags = {
+        "--solver": ("nmpc.solver", {"choices": SOLVERS, "help": "override the NMPC back end"}),
+        "--input-target": (
+            "nmpc.input_target",
+            {
+                "choices": INPUT_TARGETS,
+                "help": "override the NMPC's input-cost target (zero: the authors' code's)",
+            },
+        ),
+    }
     campaign_columns = campaign.CAMPAIGN_COLUMNS
 
     def build_diagram(self, scenario: Any, *, meshcat: Any = None) -> Any:
@@ -43,29 +56,6 @@ class TiltVehicle(Vehicle):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the path's clearance note: the run reports it
             return build_tilt_diagram(scenario.tilt, seed=scenario.random_seed, meshcat=meshcat)
-
-    def run(
-        self,
-        scenario: Any,
-        out_dir: Path,
-        *,
-        duration_s: float | None = None,
-        progress: Progress | None = None,
-        figures: bool = True,
-        replay: bool = True,
-        meshcat: Any = None,
-    ) -> RunResult:
-        from tiltquad_drake.tilt.run import run_tilt
-
-        return run_tilt(
-            scenario,
-            out_dir,
-            duration_s=duration_s,
-            progress=progress,
-            figures=figures,
-            replay=replay,
-            meshcat=meshcat,
-        )
 
     def check_log(self, signals: Mapping[str, np.ndarray], where: str) -> None:
         n = signals["time"].size
@@ -88,31 +78,6 @@ class TiltVehicle(Vehicle):
 
     def campaign_axes(self) -> Mapping[str, Any]:
         return campaign.AXES
-
-    def publish(
-        self,
-        meshcat: Any,
-        signals: Mapping[str, np.ndarray],
-        meta: Mapping[str, Any],
-        *,
-        html_path: str | Path | None = None,
-        fps: float | None = None,
-    ) -> Any:
-        from tiltquad_drake.tilt.scene.animation import publish_run
-
-        return publish_run(meshcat, signals, meta, html_path=html_path, fps=fps)
-
-    def play_live(
-        self,
-        meshcat: Any,
-        signals: Mapping[str, np.ndarray],
-        meta: Mapping[str, Any],
-        *,
-        speed: float = 1.0,
-    ) -> int:
-        from tiltquad_drake.tilt.scene.replay import play_live
-
-        return play_live(meshcat, signals, meta, speed=speed)
 
 
 VEHICLE = TiltVehicle()

@@ -1,8 +1,9 @@
 """Physical parameters of the tilting quadrotor.
 
-Values default to the authors' published MATLAB implementation (``docs/sources.md``). Dataclasses are mutable
-because ``pydrake.common.yaml.yaml_load_typed`` fills a default instance field by field; call
-:meth:`TiltQuadParams.validate` after changing fields (the scenario loader and every system do).
+Values default to the authors' published MATLAB implementation (``docs/sources.md``). Dataclasses
+are mutable because ``pydrake.common.yaml.yaml_load_typed`` fills a default instance field by field;
+call :meth:`TiltQuadParams.validate` after changing fields (the scenario loader and every system
+do).
 """
 
 import dataclasses

@@ -1,4 +1,4 @@
-"""The indoor room of the report and its authors' code (``docs/sources.md``) as data, with signed distances for clearance checks.
+"""The report's indoor room (``docs/sources.md``) as data, with signed distances for clearances.
 
 One source of truth for the planner's clearance report, the collision monitor and the Meshcat
 scene. World frame ENU, metres, z up.
@@ -16,15 +16,14 @@ Geometry (defaults, :meth:`Room.default`):
   ``window_lintel`` (x ∈ [4, 6], z ≥ 3). The opening is x ∈ [4, 6], z ∈ [2, 3].
 - target [9, 9, 1].
 
-The drone's collision shape is a vertical cylinder of horizontal radius r and half-height h
-centred at p (default r = 0.28 m, h = 0.05 m, the authors' code). Its clearance to a box is exact: the
+The drone's collision shape is a vertical cylinder of horizontal radius r and half-height h centred
+at p (default r = 0.28 m, h = 0.05 m, the authors' code). Its clearance to a box is exact: the
 Minkowski sum of a box and a vertical cylinder is (rectangle ⊕ disc) × interval, whose signed
-distance separates into a horizontal part a = sdf_rect(p_xy) − r and a vertical part
-b = |p_z − c_z| − (half_z + h). For a zero-thickness vertical wall, clearance ≤ 0 exactly when the
-centre is within r of the wall plane inside its span: the reference code's "wall inflated by
-±0.28 m" test, except that the corners of the inflated region are rounded (the true cylinder)
-rather than square. Thin walls have no inside, so their distance is never negative; the
-boundaries are, outside the room.
+distance separates into a horizontal part a = sdf_rect(p_xy) − r and a vertical part b = |p_z − c_z|
+− (half_z + h). For a zero-thickness vertical wall, clearance ≤ 0 exactly when the centre is within
+r of the wall plane inside its span: the reference code's "wall inflated by ±0.28 m" test, except
+that the corners of the inflated region are rounded (the true cylinder) rather than square. Thin
+walls have no inside, so their distance is never negative; the boundaries are, outside the room.
 
 Everything works on arrays of points of shape (..., 3); one point costs about 20 µs.
 """

@@ -14,10 +14,11 @@ recording time to ``floor(t · fps)``, and k/fps · fps can round to k − 1 in 
 would silently merge two samples into one frame.
 
 Colours: Meshcat's ``SetProperty(path, "color", …, t)`` records a ``.color`` track that the
-StaticHtml player cannot bind (Drake's GitHub issue #20879, reproduced on pydrake 1.51.1: the browser logs
-"THREE.PropertyBinding: Trying to update property for track: undefined.color but it wasn't found"
-and the colour never changes). Animated colour is therefore done by switching ``visible``
-between pre-built variants (:func:`record_visibility`); ``visible`` tracks play correctly.
+StaticHtml player cannot bind (Drake's GitHub issue #20879, reproduced on pydrake 1.51.1: the
+browser logs "THREE.PropertyBinding: Trying to update property for track: undefined.color but it
+wasn't found" and the colour never changes). Animated colour is therefore done by switching
+``visible`` between pre-built variants (:func:`record_visibility`); ``visible`` tracks play
+correctly.
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@
   and writes ``replay.html`` (StaticHtml, atomic), with a time/illuminance HUD.
 
 The spot turns to the warning colour while E < E0 by switching between two pre-built ellipses
-(``visible`` tracks: colour tracks do not play in StaticHtml, Drake issue 20879). Scene paths and
-pose conventions: :mod:`tiltquad_drake.illumination.scene.parts`.
+(``visible`` tracks: colour tracks do not play in StaticHtml, Drake's GitHub issue #20879).
+Scene paths and pose conventions: :mod:`tiltquad_drake.illumination.scene.parts`.
 """
 
 from __future__ import annotations

@@ -16,7 +16,8 @@ Meshcat paths, all under ``prefix`` (default ``/tiltquad``):
 ``trail``                              the flown path
 =====================================  ========================================================
 
-Two drones rather than a colour change: see :mod:`tiltquad_drake.viz.recording` (Drake's GitHub issue #20879).
+Two drones rather than a colour change: see :mod:`tiltquad_drake.viz.recording` (Drake's
+GitHub issue #20879).
 """
 
 from __future__ import annotations
