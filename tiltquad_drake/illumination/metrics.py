@@ -22,11 +22,11 @@ import math
 
 import numpy as np
 
+from tiltquad_drake.core.stats import percentiles_ms
 from tiltquad_drake.illumination.control.constraints import paper_bounds
 from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, TIMING_FIELDS
 from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.systems.plant import IlluminationState
-from tiltquad_drake.tilt.metrics import percentiles_ms
 
 UNITS = {
     "u1_settling_time": "s",

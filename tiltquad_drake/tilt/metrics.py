@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from tiltquad_drake.core.stats import percentiles_ms
 from tiltquad_drake.tilt.control.interface import STATUS_SUCCESS
 from tiltquad_drake.tilt.dynamics import TiltState
 
@@ -40,18 +41,6 @@ def angular_velocity_error(log: dict[str, np.ndarray]) -> np.ndarray:
     """‖ω − ω_ref‖ (rad/s) per sample."""
     x, ref = _views(log)
     return np.linalg.norm(x.angular_velocity.T - ref.angular_velocity.T, axis=1)
-
-
-def percentiles_ms(seconds: np.ndarray) -> dict[str, float | None]:
-    """{median, p95, max} in ms of durations in seconds (None entries when empty)."""
-    if seconds.size == 0:
-        return {"median": None, "p95": None, "max": None}
-    ms = 1e3 * seconds
-    return {
-        "median": float(np.median(ms)),
-        "p95": float(np.percentile(ms, 95)),
-        "max": float(np.max(ms)),
-    }
 
 
 def _value_at(time: np.ndarray, values: np.ndarray, t: float) -> float | None:

@@ -10,9 +10,7 @@ realtime-rate panel fed by ``Meshcat.SetSimulationTime``).
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
-
-import numpy as np
+from collections.abc import Sequence
 
 from tiltquad_drake.viz.recording import FrameSchedule
 
@@ -48,29 +46,3 @@ def hud_html(schedule: FrameSchedule, lines: Sequence[str]) -> str:
   }})();
   </script>
 """
-
-
-def tilt_hud_lines(
-    signals: Mapping[str, np.ndarray], schedule: FrameSchedule, collision: object | None = None
-) -> list[str]:
-    """One HUD line per frame: time (s), position error |p − p_ref| (cm), solver status code,
-    and NEAR SURFACE / COLLISION flags. ``collision`` has ``time_s`` and ``obstacle``."""
-    idx = schedule.sample_indices
-    time = signals["time"][idx]
-    err = np.full(idx.size, np.nan)
-    if "reference" in signals:
-        err = np.linalg.norm(signals["state"][idx, 0:3] - signals["reference"][idx, 0:3], axis=1)
-    status = (
-        signals["solver_stats"][idx, 1] if "solver_stats" in signals else np.full(idx.size, np.nan)
-    )
-    near = signals["safety"][idx, 1] > 0.5 if "safety" in signals else np.zeros(idx.size, bool)
-    t_hit = getattr(collision, "time_s", None)
-    lines = []
-    for t, e, s, n in zip(time, err, status, near, strict=True):
-        line = f"t = {t:6.2f} s   |p - p_ref| = {100 * e:5.1f} cm   solver status {s:.0f}"
-        if t_hit is not None and t >= t_hit - 1e-9:
-            line += f"   COLLISION ({getattr(collision, 'obstacle', '?')})"
-        elif n:
-            line += "   NEAR SURFACE"
-        lines.append(line)
-    return lines

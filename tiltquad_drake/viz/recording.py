@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatParams
@@ -33,6 +34,18 @@ from pydrake.math import RigidTransform
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import write_text_atomic
+
+
+@dataclasses.dataclass(frozen=True)
+class RecordingSummary:
+    """What a scene recorded: frames, rate (1/s), length (s), the collision shown (a vehicle's
+    own record, or None) and the HTML path written (None when no HTML was asked for)."""
+
+    n_frames: int
+    fps: float
+    duration_s: float
+    collision: Any = None
+    html_path: str | None = None
 
 
 def make_meshcat(port: int | None = None, host: str = "localhost") -> Meshcat:

@@ -37,11 +37,11 @@ from tiltquad_drake.illumination.scene.parts import (
     spot_transform,
     vehicle_transform,
 )
-from tiltquad_drake.tilt.scene.animation import RecordingSummary
 from tiltquad_drake.viz.drone_model import DroneLook
 from tiltquad_drake.viz.hud import hud_html
 from tiltquad_drake.viz.recording import (
     FrameSchedule,
+    RecordingSummary,
     finish_recording,
     frame_schedule,
     make_meshcat,

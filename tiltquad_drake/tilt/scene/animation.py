@@ -24,9 +24,10 @@ from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
 from tiltquad_drake.tilt.scene.layout import TiltQuadScene
 from tiltquad_drake.viz.drone_model import ROTOR_NAMES, DroneLook, body_pose, rotor_transforms
-from tiltquad_drake.viz.hud import hud_html, tilt_hud_lines
+from tiltquad_drake.viz.hud import hud_html
 from tiltquad_drake.viz.recording import (
     FrameSchedule,
+    RecordingSummary,
     finish_recording,
     frame_schedule,
     make_meshcat,
@@ -48,17 +49,6 @@ class Collision:
     time_s: float
     point_m: np.ndarray
     obstacle: str | None
-
-
-@dataclasses.dataclass(frozen=True)
-class RecordingSummary:
-    """What :func:`record_log` recorded: frames, rate (1/s), length (s), collision, HTML path."""
-
-    n_frames: int
-    fps: float
-    duration_s: float
-    collision: Collision | None
-    html_path: str | None = None
 
 
 def find_collision(
@@ -184,3 +174,29 @@ def publish_run(
     return RecordingSummary(
         schedule.n_frames, schedule.fps, schedule.duration_s, collision, written
     )
+
+
+def tilt_hud_lines(
+    signals: Mapping[str, np.ndarray], schedule: FrameSchedule, collision: object | None = None
+) -> list[str]:
+    """One HUD line per frame: time (s), position error |p − p_ref| (cm), solver status code,
+    and NEAR SURFACE / COLLISION flags. ``collision`` has ``time_s`` and ``obstacle``."""
+    idx = schedule.sample_indices
+    time = signals["time"][idx]
+    err = np.full(idx.size, np.nan)
+    if "reference" in signals:
+        err = np.linalg.norm(signals["state"][idx, 0:3] - signals["reference"][idx, 0:3], axis=1)
+    status = (
+        signals["solver_stats"][idx, 1] if "solver_stats" in signals else np.full(idx.size, np.nan)
+    )
+    near = signals["safety"][idx, 1] > 0.5 if "safety" in signals else np.zeros(idx.size, bool)
+    t_hit = getattr(collision, "time_s", None)
+    lines = []
+    for t, e, s, n in zip(time, err, status, near, strict=True):
+        line = f"t = {t:6.2f} s   |p - p_ref| = {100 * e:5.1f} cm   solver status {s:.0f}"
+        if t_hit is not None and t >= t_hit - 1e-9:
+            line += f"   COLLISION ({getattr(collision, 'obstacle', '?')})"
+        elif n:
+            line += "   NEAR SURFACE"
+        lines.append(line)
+    return lines
