@@ -114,3 +114,27 @@ def test_an_exception_in_the_simulation_ends_the_run_not_the_program(
     assert "injected fault" in metrics["failure"]
     signals, meta = load_log(tmp_path / "log.npz")
     assert 0.25 <= signals["time"][-1] <= 0.35 and np.all(np.isfinite(signals["state"]))
+
+
+def _imported_modules(module: Path) -> set[str]:
+    tree = ast.parse(module.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+        elif isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+    return names
+
+
+@pytest.mark.parametrize("module", CONSUMERS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_consumers_import_no_vehicle_package(module: Path) -> None:
+    vehicle_packages = tuple(f"tiltquad_drake.{name}" for name in VEHICLES)
+    assert not [m for m in _imported_modules(module) if m.startswith(vehicle_packages)]
+
+
+@pytest.mark.parametrize("name", sorted(VEHICLES))
+def test_no_vehicle_imports_another(name: str) -> None:
+    others = tuple(f"tiltquad_drake.{other}" for other in VEHICLES if other != name)
+    for module in (PACKAGE / name).rglob("*.py"):
+        assert not [m for m in _imported_modules(module) if m.startswith(others)], module
