@@ -5,10 +5,11 @@ Data flow, one module per concept::
 
     GroundVehicle ──pose, velocity──> IlluminationMpc ──u──> EulerQuadrotorPlant ──state──┐
        (road.py)                       (linear_model, reference,      (rotor_mix)          │
-                                        constraints, qp)                                   │
+                                        constraints)                                       │
     Lamp (beam.py) <──────────────────────────────────────────────────────────────────────┘
 
-``config.py`` holds the scenario, ``diagram.py`` wires it with loggers, ``run.py`` simulates it
+``scenario.py`` holds the ``illumination:`` section, ``systems/`` the LeafSystems, ``control/``
+the MPC, ``diagram.py`` wires it with loggers, ``run.py`` simulates it
 and writes ``log.npz``/``metrics.json``/figures (``metrics.py``, ``plots.py``), ``compare.py``
-puts runs side by side. Nothing is imported here: import the module you need.
+puts runs side by side, ``campaign.py`` and ``contract.py`` plug it into the registry. Nothing is imported here: import the module you need.
 """
