@@ -138,3 +138,17 @@ def test_no_vehicle_imports_another(name: str) -> None:
     others = tuple(f"tiltquad_drake.{other}" for other in VEHICLES if other != name)
     for module in (PACKAGE / name).rglob("*.py"):
         assert not [m for m in _imported_modules(module) if m.startswith(others)], module
+
+
+def test_public_classes_are_re_exported_from_the_package_root() -> None:
+    """The names earlier releases exported from ``tiltquad_drake`` still resolve there."""
+    earlier = {"ConfigError", "TiltQuadParams", "Room", "TiltQuadrotorPlant", "RotorWrench",
+               "VoliroAllocator", "AerodynamicEffects", "WindDisturbance", "WaypointPlanner",
+               "TiltQuadNmpc", "EulerQuadrotorPlant", "GroundVehicle", "Lamp",
+               "IlluminationMpc"}  # fmt: skip
+    assert earlier <= set(tiltquad_drake.__all__)
+    for name in tiltquad_drake.__all__:
+        value = getattr(tiltquad_drake, name)
+        assert value.__name__ == name
+    with pytest.raises(AttributeError):
+        tiltquad_drake.NoSuchSystem  # noqa: B018
