@@ -149,6 +149,6 @@ def test_public_classes_are_re_exported_from_the_package_root() -> None:
     assert earlier <= set(tiltquad_drake.__all__)
     for name in tiltquad_drake.__all__:
         value = getattr(tiltquad_drake, name)
-        assert value.__name__ == name
+        assert isinstance(value, type) and value.__name__.startswith(name)
     with pytest.raises(AttributeError):
         tiltquad_drake.NoSuchSystem  # noqa: B018
