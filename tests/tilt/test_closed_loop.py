@@ -54,10 +54,11 @@ def test_shortened_nominal_tracks_the_path(short_runs, solver):
 
 def test_back_ends_solve_the_same_problem(short_runs):
     snopt, rti, ipopt = (short_runs[s][0] for s in ("snopt", "rti", "ipopt"))
-    # One converged NLP, one real-time iteration: the same closed loop to well under 1 mm.
-    np.testing.assert_allclose(rti["state"][:, 0:3], snopt["state"][:, 0:3], atol=1e-3)
+    # One converged NLP, one real-time iteration: the same closed loop. Measured over these
+    # runs: RTI within 10.6 µm of SNOPT (4 s), IPOPT within 8.5 µm (1 s).
+    np.testing.assert_allclose(rti["state"][:, 0:3], snopt["state"][:, 0:3], atol=4e-5)
     n = ipopt["time"].size
-    np.testing.assert_allclose(ipopt["state"][:, 0:3], snopt["state"][:n, 0:3], atol=1e-3)
+    np.testing.assert_allclose(ipopt["state"][:, 0:3], snopt["state"][:n, 0:3], atol=4e-5)
 
 
 @pytest.fixture(scope="module")
@@ -81,8 +82,11 @@ def test_full_nominal_meets_the_report(full_nominal):
         wall_time_s=facts["wall_time_s"],
     )
     assert m["completed"] and not m["collision"] and m["min_clearance"] > 0
-    assert m["position_error_at_20s"] <= 0.08  # report: ≈ 8 cm at the start of the hold
-    assert m["orientation_error_final"] <= 0.004  # report: ≈ 0.004 rad
+    # Measured 4.80 cm (the report: ≈ 8 cm at the start of the hold) and 8.5e-5 rad (the
+    # report: ≈ 0.004 rad); both deterministic, so the bands are a few times what can move them
+    # (solver tolerances), not the report's looser figures.
+    assert m["position_error_at_20s"] == pytest.approx(0.048, abs=0.002)
+    assert m["orientation_error_final"] <= 3e-4
     assert m["position_error_final"] < m["position_error_at_20s"]  # decreasing in the hold
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -100,19 +102,120 @@ def test_opposite_rotors_are_half_turn_images() -> None:
             np.testing.assert_allclose(G[3:6, j], rz @ G[3:6, i], atol=1e-18)
 
 
-def test_rotors_1_and_3_are_rigid_body_consistent() -> None:
-    # τ_i = r_i × f_i + κ f_i for rotors 1 and 3 with r = (±l, 0, 0), κ = c_m/c_f (drag torque
-    # along the thrust axis). Rotors 2 and 4 are not, as printed in eq. (4): the sign of their
-    # l c_f s_i yaw term disagrees with r × f (documented in RotorWrench). This records it.
-    for a in np.linspace(-3.0, 3.0, 7):
-        G = allocation_matrix(np.full(4, a), P)
-        for i, r in ((0, [L, 0, 0]), (2, [-L, 0, 0])):
-            f = G[0:3, i]
-            np.testing.assert_allclose(G[3:6, i], skew(np.array(r)) @ f + CM / CF * f, atol=1e-18)
-    G = allocation_matrix(np.full(4, np.pi / 2), P)  # cos α = 0: no drag in τ_z
-    lever_yaw_rotor2 = (skew(np.array([0.0, L, 0.0])) @ G[0:3, 1])[2]
-    assert lever_yaw_rotor2 == pytest.approx(L * CF)
-    assert G[5, 1] == pytest.approx(-L * CF)  # the report's sign
+def _single_rotor_wrenches(i: int, layout: str, angles: np.ndarray) -> np.ndarray:
+    """RotorWrench's output (n × 6) with only rotor i running, at each tilt angle."""
+    system = RotorWrench(P, allocation_layout=layout)
+    ctx = system.CreateDefaultContext()
+    u = np.zeros(4)
+    u[i] = 2.0e5
+    system.get_rotor_speed_squared_input_port().FixValue(ctx, u)
+    out = []
+    for a in angles:
+        alpha = np.full(4, 0.7)  # the other rotors' tilts must not matter
+        alpha[i] = a
+        system.get_tilt_angles_input_port().FixValue(ctx, alpha)
+        out.append(system.get_wrench_output_port().Eval(ctx).copy())
+    return np.array(out)
+
+
+def _fit_arm_and_drag(wrenches: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Least-squares (r, κ) of τ = r × f + κ f over all samples, and the largest residual (N·m).
+
+    Rigid-body physics of one rotor: its force f acts at a point r fixed in the body, and its
+    drag torque lies along its own axis, so τ − κ f = r × f = −[f]× r, linear in (r, κ).
+    """
+    rows = [np.column_stack([-skew(w[:3]), w[:3]]) for w in wrenches]
+    A, b = np.vstack(rows), np.concatenate([w[3:] for w in wrenches])
+    sol = np.linalg.lstsq(A, b, rcond=None)[0]
+    return sol[:3], float(sol[3]), float(np.max(np.abs(A @ sol - b)))
+
+
+ANGLES = np.linspace(-np.pi, np.pi, 37)
+ARMS = np.array([[L, 0, 0], [0, L, 0], [-L, 0, 0], [0, -L, 0]])
+
+
+@pytest.mark.parametrize("i", range(4))
+def test_rigid_layout_is_a_rigid_body_for_every_rotor(i: int) -> None:
+    # Independent of G's entries: the wrench of each rotor alone, over 37 tilts, must be r × f
+    # plus a drag torque along f, for one fixed arm vector r and one spin constant κ.
+    w = _single_rotor_wrenches(i, "rigid", ANGLES)
+    r, kappa, residual = _fit_arm_and_drag(w)
+    force = np.linalg.norm(w[:, :3], axis=1)
+    np.testing.assert_allclose(force, CF * 2.0e5, rtol=1e-14)  # the tilt only turns the thrust
+    assert residual < 3e-15  # measured 6.7e-16 N·m, rounding (the torques are ~1.5 N·m)
+    np.testing.assert_allclose(r, ARMS[i], atol=1e-12)  # on its arm, at the arm length
+    # Opposite spins on adjacent rotors, |κ| = c_m/c_f: the yaw mix of a quadrotor.
+    assert kappa == pytest.approx((1.0 if i % 2 == 0 else -1.0) * CM / CF, rel=1e-12)
+
+
+def test_printed_layout_is_not_rigid_for_rotors_2_and_4() -> None:
+    # The same check on the report's eq. (4) as printed: rotors 1 and 3 pass, 2 and 4 fail by
+    # about the lateral thrust times the arm (l c_f u = 1.5 N·m with u = 2e5).
+    for i in range(4):
+        _, _, residual = _fit_arm_and_drag(_single_rotor_wrenches(i, "printed", ANGLES))
+        if i in (0, 2):
+            assert residual < 3e-15  # measured 2.2e-16 N·m
+        else:
+            assert residual > 0.5 * L * CF * 2.0e5  # measured 1.53 N·m = 1.03 l c_f u
+
+
+def _eq4_as_printed(alpha: np.ndarray) -> np.ndarray:
+    """The report's eq. (4), transcribed entry by entry (rows f_x, f_y, f_z, τ_x, τ_y, τ_z)."""
+    s, c = np.sin(alpha), np.cos(alpha)
+    cf, cm, lcf = CF, CM, L * CF
+    return np.array(
+        [
+            [0, -cf * s[1], 0, cf * s[3]],
+            [cf * s[0], 0, -cf * s[2], 0],
+            [-cf * c[0], -cf * c[1], -cf * c[2], -cf * c[3]],
+            [0, -lcf * c[1] - cm * s[1], 0, lcf * c[3] + cm * s[3]],
+            [lcf * c[0] + cm * s[0], 0, -lcf * c[2] - cm * s[2], 0],
+            [lcf * s[0] - cm * c[0], -lcf * s[1] + cm * c[1], lcf * s[2] - cm * c[2],
+             -lcf * s[3] + cm * c[3]],
+        ]
+    )  # fmt: skip
+
+
+def test_printed_layout_reproduces_the_reports_matrix_entry_by_entry() -> None:
+    rng = np.random.default_rng(7)
+    for alpha in [np.zeros(4), np.full(4, np.pi / 2), *rng.uniform(-4.0, 4.0, (20, 4))]:
+        np.testing.assert_allclose(
+            allocation_matrix(alpha, P, "printed"), _eq4_as_printed(alpha), rtol=0, atol=1e-18
+        )
+    # The printed τ_z lever entry of rotor 2, −l c_f s_2, disagrees with r × f of its printed
+    # force c_f(−s_2, 0, −c_2) on the +y arm (+l c_f s_2): the inconsistency, under printed only.
+    G = allocation_matrix(np.full(4, np.pi / 2), P, "printed")
+    assert G[5, 1] == pytest.approx(-L * CF)
+    assert (skew(np.array([0.0, L, 0.0])) @ G[0:3, 1])[2] == pytest.approx(L * CF)
+
+
+def test_rigid_layout_differs_from_the_print_only_in_the_fx_entries_of_rotors_2_and_4() -> None:
+    rng = np.random.default_rng(8)
+    for alpha in rng.uniform(-4.0, 4.0, (20, 4)):
+        diff = allocation_matrix(alpha, P, "rigid") - _eq4_as_printed(alpha)
+        expected = np.zeros((6, 4))
+        expected[0, 1], expected[0, 3] = 2 * CF * np.sin(alpha[1]), -2 * CF * np.sin(alpha[3])
+        np.testing.assert_allclose(diff, expected, rtol=0, atol=1e-18)
+    # The default of TiltQuadParams, hence of RotorWrench, is the rigid layout.
+    assert RotorWrench().allocation_layout == "rigid"
+    alpha = rng.uniform(-4.0, 4.0, 4)
+    np.testing.assert_allclose(
+        system_wrench(U, alpha, TiltQuadParams()),
+        allocation_matrix(alpha, P, "rigid") @ U,
+        rtol=1e-14,
+        atol=1e-14,
+    )
+    printed = dataclasses.replace(P, allocation_layout="printed")
+    np.testing.assert_allclose(
+        system_wrench(U, alpha, printed), _eq4_as_printed(alpha) @ U, rtol=1e-14, atol=1e-14
+    )
+
+
+def test_unknown_layout_is_rejected() -> None:
+    with pytest.raises(ConfigError, match="allocation_layout"):
+        RotorWrench(P, allocation_layout="mirrored")
+    with pytest.raises(ConfigError, match="allocation_layout"):
+        dataclasses.replace(P, allocation_layout="mirrored")
 
 
 def test_nan_inputs_raise_config_error() -> None:

@@ -52,21 +52,32 @@ def _animation(html: str) -> dict[str, dict[str, list]]:
     raise AssertionError("no set_animation message in the HTML")
 
 
+@pytest.mark.parametrize("layout", ["rigid", "printed"])
 @pytest.mark.parametrize("alpha", [np.zeros(4), [0.3, -0.2, 1.1, np.pi], [np.pi - 0.1] * 4])
-def test_rotor_transforms_follow_allocation_matrix(alpha) -> None:
+def test_rotor_transforms_follow_allocation_matrix(alpha, layout) -> None:
     """Positions from the lever arms and thrust axes from the force rows of eq. (4)."""
     a = np.asarray(alpha, float)
     s, c = np.sin(a), np.cos(a)
-    thrust = [(0, s[0], -c[0]), (-s[1], 0, -c[1]), (0, -s[2], -c[2]), (s[3], 0, -c[3])]
+    sign = 1.0 if layout == "rigid" else -1.0  # f_x of rotors 2 and 4 (docs/corrections.md R6)
+    thrust = [
+        (0, s[0], -c[0]),
+        (sign * s[1], 0, -c[1]),
+        (0, -s[2], -c[2]),
+        (-sign * s[3], 0, -c[3]),
+    ]
     arms = np.array([[1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]], float)
+    axes = arms * np.array([[1.0], [-1.0], [1.0], [-1.0]]) if layout == "rigid" else arms
     # τ_x, τ_y lever terms of eq. (4) per rotor (c_f = 1, c_m = 0): r × f must match them.
     lever_xy = [(0, L * c[0]), (-L * c[1], 0), (0, -L * c[2]), (L * c[3], 0)]
-    for i, X in enumerate(rotor_transforms(a, L)):
+    for i, X in enumerate(rotor_transforms(a, L, layout)):
         R = X.rotation().matrix()
         np.testing.assert_allclose(X.translation(), L * arms[i], atol=1e-9)
         np.testing.assert_allclose(-R[:, 2], thrust[i], atol=1e-9)
-        np.testing.assert_allclose(R, _rodrigues(arms[i], a[i]), atol=1e-9)
+        np.testing.assert_allclose(R, _rodrigues(axes[i], a[i]), atol=1e-9)
         np.testing.assert_allclose(np.cross(X.translation(), -R[:, 2])[:2], lever_xy[i], atol=1e-9)
+    if layout == "rigid":  # the default, as in TiltQuadParams
+        for X, Y in zip(rotor_transforms(a, L), rotor_transforms(a, L, layout), strict=True):
+            np.testing.assert_array_equal(X.GetAsMatrix4(), Y.GetAsMatrix4())
 
 
 def test_rotor_transforms_scale_with_arm_and_reject_bad_input() -> None:

@@ -69,22 +69,61 @@ def test_ports() -> None:
     assert [alloc.get_output_port(i).size() for i in range(3)] == [4, 4, 4]
 
 
-def test_eq16_is_eq4_in_vertical_and_lateral_components() -> None:
-    # Two independent transcriptions of the report: the columns (u_v,i, u_l,i) of eq. (16) are
-    # eq. (4)'s cos and sin coefficients of rotor i divided by c_f.
-    a_c, a_s = allocation_basis(P)
-    M = static_allocation_matrix(P)
+@pytest.mark.parametrize("layout", ["rigid", "printed"])
+def test_eq16_is_eq4_in_vertical_and_lateral_components(layout: str) -> None:
+    # The columns (u_v,i, u_l,i) of eq. (16) are eq. (4)'s cos and sin coefficients of rotor i
+    # divided by c_f, for either layout (the derivation in static_allocation_matrix).
+    a_c, a_s = allocation_basis(P, layout)
+    M = static_allocation_matrix(P, layout)
     np.testing.assert_allclose(M[:, 0::2], a_c / CF, rtol=1e-15, atol=1e-18)
     np.testing.assert_allclose(M[:, 1::2], a_s / CF, rtol=1e-15, atol=1e-18)
 
 
-def test_static_matrix_has_full_row_rank() -> None:
-    M = static_allocation_matrix(P)
+def test_printed_eq16_is_the_reports_matrix_entry_by_entry() -> None:
+    # The report's eq. (16) transcribed (variables u_v1, u_l1, u_v2, u_l2, … as its columns need).
+    el, k = P.arm_length_m, P.drag_coefficient / CF
+    printed = np.array(
+        [
+            [0, 0, 0, -1, 0, 0, 0, 1],
+            [0, 1, 0, 0, 0, -1, 0, 0],
+            [-1, 0, -1, 0, -1, 0, -1, 0],
+            [0, 0, -el, -k, 0, 0, el, k],
+            [el, k, 0, 0, -el, -k, 0, 0],
+            [-k, el, k, -el, -k, el, k, -el],
+        ]
+    )
+    np.testing.assert_array_equal(static_allocation_matrix(P, "printed"), printed)
+    rigid = printed.copy()
+    rigid[0, [3, 7]] = [1, -1]  # only the f_x entries of u_l2 and u_l4 differ
+    np.testing.assert_array_equal(static_allocation_matrix(P, "rigid"), rigid)
+    np.testing.assert_array_equal(static_allocation_matrix(P), rigid)  # the default
+
+
+@pytest.mark.parametrize("layout", ["rigid", "printed"])
+def test_each_layout_inverts_its_own_rotor_model(layout: str) -> None:
+    # The allocator of a layout and RotorWrench of the same layout are exact inverses; mixed
+    # layouts are not (a lateral force through rotors 2 and 4 comes out reversed).
+    other = "printed" if layout == "rigid" else "rigid"
+    w = P.hover_wrench() + np.array([1.5, -0.8, 0.3, 0.05, -0.04, 0.02])
+    alloc = VoliroAllocator(P, allocation_layout=layout)
+    assert alloc.allocation_layout == layout
+    u, alpha = voliro_inverse(w, P, static_allocation_pinv(P, layout))
+    assert_round_trip(w, allocation_matrix(alpha, P, layout) @ u)
+    # Only rotors 2 and 4 make f_x, so the other layout's rotors give exactly −f_x, the rest
+    # unchanged: the hardware symptom of allocating with the wrong matrix.
+    wrong = allocation_matrix(alpha, P, other) @ u
+    assert wrong[0] == pytest.approx(-w[0], abs=1e-9)
+    assert_round_trip(w[1:], wrong[1:])
+
+
+@pytest.mark.parametrize("layout", ["rigid", "printed"])
+def test_static_matrix_has_full_row_rank(layout: str) -> None:
+    M = static_allocation_matrix(P, layout)
     sv = np.linalg.svd(M, compute_uv=False)
     assert M.shape == (6, 8)
     assert np.linalg.matrix_rank(M) == 6
     assert sv.min() / sv.max() > 0.1  # well conditioned, so the pseudo-inverse is exact
-    np.testing.assert_allclose(M @ static_allocation_pinv(P), np.eye(6), atol=1e-14)
+    np.testing.assert_allclose(M @ static_allocation_pinv(P, layout), np.eye(6), atol=1e-14)
 
 
 realistic_wrench = st.tuples(
@@ -134,9 +173,13 @@ def test_near_hover_tilts_are_near_plus_or_minus_pi() -> None:
     w = P.hover_wrench() + np.array([0.01, -0.02, 0.0, 0.0, 0.0, 0.0])
     out = run_chain(w)
     np.testing.assert_allclose(np.abs(out["tilt_angles"]), np.pi, atol=0.01)
-    # f_x > 0 gives u_l2 < 0 < u_l4, f_y < 0 gives u_l1 < 0 < u_l3: default tilts sit on both
-    # sides of atan2's ±π cut, −π⁺ for rotors 1, 2 and +π⁻ for 3, 4 (the report's pattern).
-    np.testing.assert_array_equal(np.sign(out["tilt_angles"]), [-1.0, -1.0, 1.0, 1.0])
+    # Rigid layout (default): f_x = u_l2 − u_l4 > 0 gives u_l4 < 0 < u_l2, f_y = u_l1 − u_l3 < 0
+    # gives u_l1 < 0 < u_l3: tilts sit on both sides of atan2's ±π cut.
+    np.testing.assert_array_equal(np.sign(out["tilt_angles"]), [-1.0, 1.0, 1.0, -1.0])
+    # The printed eq. (4) has f_x = u_l4 − u_l2, which gives the report's pattern: −π⁺ for
+    # rotors 1, 2 and +π⁻ for 3, 4 (§3, Fig. 13b).
+    _, alpha = voliro_inverse(w, P, static_allocation_pinv(P, "printed"))
+    np.testing.assert_array_equal(np.sign(alpha), [-1.0, -1.0, 1.0, 1.0])
     # A range centred on π represents them continuously, same physical angles.
     diagram, ctx, _ = build_chain(tilt_range_rad=(0.0, 2 * np.pi))
     centred = run_chain(w, diagram, ctx)

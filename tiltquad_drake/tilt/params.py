@@ -12,7 +12,15 @@ from typing import Self
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.validation import require_length, require_nonnegative, require_positive
+from tiltquad_drake.core.validation import (
+    require_choice,
+    require_length,
+    require_nonnegative,
+    require_positive,
+)
+
+#: Rotor layouts of the allocation matrix G_q(α) (``TiltQuadParams.allocation_layout``).
+ALLOCATION_LAYOUTS = ("rigid", "printed")
 
 
 @dataclasses.dataclass
@@ -23,6 +31,12 @@ class TiltQuadParams:
     prints 2.1792e-5, which with c_f = 1.65776e-5 gives a torque-to-thrust ratio
     c_m/c_f = 1.3 m, three times the arm length and physically implausible for a propeller
     (typical ratios are 0.01–0.02 m); 2.1792e-7 gives 0.013 m. The report's value is a typo.
+
+    ``allocation_layout`` selects the allocation matrix G_q(α) of eq. (4) that the rotors
+    (``RotorWrench``) and the allocator (``VoliroAllocator``, eq. 16) share: ``"rigid"`` (the
+    default) is the report's matrix with the f_x entries of rotors 2 and 4 flipped, the wrench
+    of a real rigid vehicle; ``"printed"`` is eq. (4) entry by entry, which fits no rigid
+    layout for rotors 2 and 4 (``docs/corrections.md``, R6).
     """
 
     mass_kg: float = 1.32
@@ -39,6 +53,7 @@ class TiltQuadParams:
     ceiling_height_m: float = 4.0
     ceiling_k1: float = 6.924
     ceiling_k2_m: float = 0.03782
+    allocation_layout: str = "rigid"
 
     def __post_init__(self) -> None:
         self.validate()
@@ -57,6 +72,7 @@ class TiltQuadParams:
             require_positive(name, getattr(self, name))
         require_nonnegative("drag_coefficient", self.drag_coefficient)
         require_nonnegative("ceiling_k2_m", self.ceiling_k2_m)
+        require_choice("allocation_layout", self.allocation_layout, ALLOCATION_LAYOUTS)
         require_length("inertia_diagonal_kg_m2", self.inertia_diagonal_kg_m2, 3)
         require_length("inertia_products_kg_m2", self.inertia_products_kg_m2, 3)
         eig = np.linalg.eigvalsh(self.inertia)

@@ -6,16 +6,15 @@ rotor frame, body frame FLU/ENU-like with z up):
 - Arm positions, from the lever-arm terms l c_f c_i of the torque rows: τ_y = +l c_f c_1 u_1 puts
   rotor 1 on +x (τ = r × f with f_z = −c_f c_1 u_1 needs r_x = +l); τ_x = −l c_f c_2 u_2 puts
   rotor 2 on +y; τ_y = −l c_f c_3 u_3 puts rotor 3 on −x; τ_x = +l c_f c_4 u_4 puts rotor 4 on −y.
-- Tilt axes, from the force rows: rotor i's thrust direction is (0, s_1, −c_1), (−s_2, 0, −c_2),
-  (0, −s_3, −c_3), (s_4, 0, −c_4), i.e. R(e_i, α_i)·(0, 0, −1) with e_i the *outward* unit
-  vector of arm i. So α_i is a right-handed rotation of rotor i about its own arm, pointing out.
+- Tilt axes, from the force rows: rotor i's thrust direction is R(t_i, α_i)·(0, 0, −1). In the
+  default ``rigid`` layout (``TiltQuadParams.allocation_layout``) the directions are
+  (0, s_1, −c_1), (s_2, 0, −c_2), (0, −s_3, −c_3), (−s_4, 0, −c_4): t_i is the outward arm
+  vector e_i for rotors 1 and 3 and the inward one −e_i for rotors 2 and 4, the layout whose
+  torque rows are exactly r × f plus the rotor drag. The report's ``printed`` eq. (4) has
+  (−s_2, 0, −c_2) and (s_4, 0, −c_4) instead (t_i = e_i on every arm), which no rigid layout
+  matches (``docs/corrections.md``, R6); :func:`rotor_transforms` draws either.
   Hovering needs f_z = +m g, hence α_i ≈ ±π (the rotor frame flipped): the disc is drawn with a
   hub on its thrust side so the flip and the tilt are both visible.
-- Note for the dynamics (not used here): with rotors 2, 4 spinning opposite to 1, 3 (the
-  alternating c_m c_i of τ_z), r × f plus drag along the thrust axis reproduces every term of
-  (4) except, for rotors 2 and 4, the τ_z lever terms −l c_f s_i and the τ_x terms c_m s_i,
-  whose signs are flipped. The viewer needs only positions and thrust axes, which the force
-  rows and the τ_x/τ_y lever terms fix unambiguously.
 
 Scene layout under the drone's ``path``: ``body``, ``arm_1..4``, ``rotor_1..4/{disc,hub}``.
 The caller sets the drone pose at ``path`` and each rotor's :func:`rotor_transforms` at
@@ -37,8 +36,10 @@ from tiltquad_drake.core.quaternion import rotation_matrix
 from tiltquad_drake.core.validation import require_positive
 
 ARM_DIRECTIONS = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-"""Outward unit vector of arm i (rows, body frame): rotor 1 on +x, 2 on +y, 3 on −x, 4 on −y.
-It is also rotor i's tilt axis (see the module docstring)."""
+"""Outward unit vector of arm i (rows, body frame): rotor 1 on +x, 2 on +y, 3 on −x, 4 on −y."""
+
+#: Sign of rotor i's tilt axis along its outward arm vector, per allocation layout.
+TILT_AXIS_SIGNS = {"rigid": (1.0, -1.0, 1.0, -1.0), "printed": (1.0, 1.0, 1.0, 1.0)}
 
 ROTOR_NAMES = ("rotor_1", "rotor_2", "rotor_3", "rotor_4")
 ARM_NAMES = ("arm_1", "arm_2", "arm_3", "arm_4")
@@ -88,18 +89,23 @@ class DroneLook:
 
 
 def rotor_transforms(
-    tilt_angles_rad: Sequence[float] | np.ndarray, arm_length_m: float = 0.45
+    tilt_angles_rad: Sequence[float] | np.ndarray,
+    arm_length_m: float = 0.45,
+    layout: str = "rigid",
 ) -> list[RigidTransform]:
     """Pose X_BR_i of each rotor frame in the body frame for tilt angles α (rad, 4 values).
 
-    Origin at l·e_i, rotation R(e_i, α_i) about the outward arm axis e_i; thrust along −z_R.
+    Origin at l·e_i, rotation R(t_i, α_i) about the tilt axis t_i = ±e_i of ``layout``
+    (:data:`TILT_AXIS_SIGNS`: the allocation layout of the run); thrust along −z_R.
     """
     alpha = np.asarray(tilt_angles_rad, dtype=float)
     if alpha.shape != (4,) or not np.all(np.isfinite(alpha)):
         raise ConfigError(f"tilt_angles_rad must be 4 finite angles (rad), got {alpha!r}")
+    if layout not in TILT_AXIS_SIGNS:
+        raise ConfigError(f"layout must be one of {list(TILT_AXIS_SIGNS)}, got {layout!r}")
     return [
-        RigidTransform(RotationMatrix(AngleAxis(float(a), e)), arm_length_m * e)
-        for a, e in zip(alpha, ARM_DIRECTIONS, strict=True)
+        RigidTransform(RotationMatrix(AngleAxis(float(a), sign * e)), arm_length_m * e)
+        for a, e, sign in zip(alpha, ARM_DIRECTIONS, TILT_AXIS_SIGNS[layout], strict=True)
     ]
 
 

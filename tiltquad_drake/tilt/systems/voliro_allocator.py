@@ -17,6 +17,7 @@ from tiltquad_drake.core.validation import (
     require_positive,
 )
 from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.systems.rotor_wrench import resolve_layout
 
 #: Lateral components |u_l,i| below this fraction of the largest component are set to +0.0, so
 #: an exact hover gives α_i = atan2(+0, u_v < 0) = +π on every rotor instead of a sign decided by
@@ -24,20 +25,30 @@ from tiltquad_drake.tilt.params import TiltQuadParams
 LATERAL_SNAP_TOLERANCE = 1e-12
 
 
-def static_allocation_matrix(params: TiltQuadParams) -> np.ndarray:
+def static_allocation_matrix(params: TiltQuadParams, layout: str | None = None) -> np.ndarray:
     """The constant 6×8 matrix G_q,static of eq. (16), dimensionless except l (m).
 
     Wrench [f (N); τ (N·m)] = G_q,static [u_v1, u_l1, u_v2, u_l2, u_v3, u_l3, u_v4, u_l4], with
     u_v,i = c_f u_ω,i cos α_i and u_l,i = c_f u_ω,i sin α_i (N), eq. (15). The report prints the
     variable vector with u_l2 twice; the order above is the one its matrix columns (and the
-    reference code) use, and the one that reproduces eq. (4). It has full row rank 6, so
+    reference code) use, and the one that reproduces eq. (4).
+
+    Derivation for either ``layout`` (default ``params.allocation_layout``): G_q(α) u_ω =
+    Σ_i (A_c[:, i] c_i + A_s[:, i] s_i) u_ω,i with the constant A_c, A_s of
+    :func:`~tiltquad_drake.tilt.systems.rotor_wrench.allocation_basis`, and by eq. (15)
+    c_i u_ω,i = u_v,i / c_f and s_i u_ω,i = u_l,i / c_f, so the u_v,i column is A_c[:, i]/c_f
+    and the u_l,i column A_s[:, i]/c_f. ``"printed"`` gives the report's eq. (16) entry by
+    entry; ``"rigid"`` differs from it only in the f_x row, whose u_l2 and u_l4 entries become
+    +1 and −1 (the flipped f_x entries of eq. 4). Both have full row rank 6, so
     G_q,static G_q,static⁺ = I and the pseudo-inverse solution reproduces any wrench exactly.
     """
+    layout = resolve_layout(params, layout)
     el = float(params.arm_length_m)
     k = float(params.drag_coefficient) / float(params.thrust_coefficient)
+    flip = 1.0 if layout == "rigid" else -1.0  # u_l2 and u_l4 in the f_x row
     return np.array(
         [
-            [0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0],
+            [0.0, 0.0, 0.0, flip, 0.0, 0.0, 0.0, -flip],
             [0.0, 1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0],
             [-1.0, 0.0, -1.0, 0.0, -1.0, 0.0, -1.0, 0.0],
             [0.0, 0.0, -el, -k, 0.0, 0.0, el, k],
@@ -47,13 +58,13 @@ def static_allocation_matrix(params: TiltQuadParams) -> np.ndarray:
     )
 
 
-def static_allocation_pinv(params: TiltQuadParams) -> np.ndarray:
+def static_allocation_pinv(params: TiltQuadParams, layout: str | None = None) -> np.ndarray:
     """Moore–Penrose pseudo-inverse (8×6) of :func:`static_allocation_matrix`.
 
     It is the minimum-norm solution: of all rotor force sets that give the wrench, the one with
     the smallest sum of squared rotor forces.
     """
-    return np.linalg.pinv(static_allocation_matrix(params))
+    return np.linalg.pinv(static_allocation_matrix(params, layout))
 
 
 def voliro_inverse(
@@ -62,7 +73,8 @@ def voliro_inverse(
     """Unlimited allocation of eqs. (16)–(18): return (u_ω ((rad/s)², ≥ 0), α (rad, (−π, π])).
 
     ``wrench`` is [f (N); τ (N·m)] in the body frame; ``pinv`` a precomputed
-    :func:`static_allocation_pinv` (computed here if omitted). α_i = atan2(u_l,i, u_v,i): with
+    :func:`static_allocation_pinv` (computed here for ``params.allocation_layout`` if
+    omitted). α_i = atan2(u_l,i, u_v,i): with
     thrust along −z of the rotor frame a hover needs u_v,i < 0, i.e. α_i at atan2's branch cut
     ±π; see :data:`LATERAL_SNAP_TOLERANCE`. A zero rotor force gives u_ω,i = 0, α_i = 0.
     """
@@ -138,6 +150,10 @@ class VoliroAllocator(LeafSystem):
       in [low, high] with one.
     - ``saturated`` (4): 1.0 for a rotor whose speed or tilt was clipped, else 0.0.
 
+    ``allocation_layout`` (keyword; default ``params.allocation_layout``, itself ``"rigid"``)
+    selects the matrix of eq. (16), derived from the same layout of eq. (4) as
+    :class:`RotorWrench` (see :func:`static_allocation_matrix`); use the same layout in both.
+
     The constant 6×8 map of eq. (16) in (u_v,i, u_l,i) is solved with its precomputed
     Moore–Penrose pseudo-inverse, then eq. (18) gives u_ω,i = √(u_l,i² + u_v,i²)/c_f and
     α_i = atan2(u_l,i, u_v,i). Without limits, :class:`RotorWrench` of these commands gives the
@@ -169,6 +185,7 @@ class VoliroAllocator(LeafSystem):
         self,
         params: TiltQuadParams | None = None,
         *,
+        allocation_layout: str | None = None,
         max_rotor_speed_squared: float | None = None,
         max_tilt_rad: float | None = None,
         tilt_range_rad: tuple[float, float] | None = None,
@@ -176,7 +193,8 @@ class VoliroAllocator(LeafSystem):
         super().__init__()
         self._params = (params if params is not None else TiltQuadParams()).validate()
         self._cf = float(self._params.thrust_coefficient)
-        self._pinv = static_allocation_pinv(self._params)
+        self._layout = resolve_layout(self._params, allocation_layout)
+        self._pinv = static_allocation_pinv(self._params, self._layout)
         self._max_u = (
             None
             if max_rotor_speed_squared is None
@@ -217,6 +235,11 @@ class VoliroAllocator(LeafSystem):
         self._saturated_port = self.DeclareVectorOutputPort(
             "saturated", 4, self._make_output(8), prerequisites_of_calc={self._commands.ticket()}
         )
+
+    @property
+    def allocation_layout(self) -> str:
+        """The layout of eq. (4) whose eq. (16) is inverted: ``"rigid"`` or ``"printed"``."""
+        return self._layout
 
     @property
     def tilt_range_rad(self) -> tuple[float, float] | None:
