@@ -21,7 +21,8 @@ from typing import Any, Self
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.scenario import load_typed, read_text
 from tiltquad_drake.core.simulator_settings import SimulatorSettings
-from tiltquad_drake.core.validation import require_positive
+from tiltquad_drake.core.limits import require_duration
+from tiltquad_drake.core.validation import require_plain_name, require_positive
 from tiltquad_drake.core.vehicle import Vehicle
 from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.tilt.scenario import TiltScenario
@@ -65,6 +66,7 @@ class Scenario:
                 f"random_seed must be an integer in [0, 2**32), got {self.random_seed!r}"
             )
         require_positive("simulation_duration", self.simulation_duration)
+        require_duration("simulation_duration", self.simulation_duration)
         present = [v for v in VEHICLES if getattr(self, v) is not None]
         if len(present) != 1:
             allowed = " or ".join(f"'{v}'" for v in VEHICLES)
@@ -120,6 +122,10 @@ def load_scenario(path: str | os.PathLike[str], *, kind: str | None = None) -> S
     scenario of another vehicle."""
     path = scenario_path(path)
     scenario = parse_scenario(read_text(path), source=str(path))
+    try:  # the name becomes the default output folder out/<name>/
+        require_plain_name("name", scenario.name)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     if kind is not None and scenario.kind != kind:
         raise ConfigError(f"{path}: not a {kind} scenario (needs a '{kind}:' section)")
     return scenario

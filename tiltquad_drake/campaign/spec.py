@@ -36,7 +36,9 @@ import yaml
 
 from tiltquad_drake.campaign.variations import Choice, all_axes, build_axis, content_key
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.scenario import parse_yaml, yaml_safe_load
+from tiltquad_drake.core.limits import MAX_CAMPAIGN_RUNS, require_duration
+from tiltquad_drake.core.scenario import parse_yaml, read_text
+from tiltquad_drake.core.validation import require_plain_name
 from tiltquad_drake.vehicles import Scenario, parse_scenario
 
 TOP_KEYS = ("campaign", "description", "scenario", "duration_s", "set", "groups")
@@ -87,10 +89,12 @@ def load_campaign(
 ) -> Campaign:
     """Load, validate and expand a campaign file; ``duration_s``/``limit`` as on the CLI."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"campaign file {str(path)!r} does not exist")
     return parse_campaign(
-        path.read_text(), source=str(path), base_dir=path.parent, duration_s=duration_s, limit=limit
+        read_text(path, "campaign file"),
+        source=str(path),
+        base_dir=path.parent,
+        duration_s=duration_s,
+        limit=limit,
     )
 
 
@@ -118,6 +122,10 @@ def parse_campaign(
     name = raw["campaign"]
     if not isinstance(name, str) or not name.strip():
         raise ConfigError(f"{source}: 'campaign' must be a non-empty name, got {name!r}")
+    try:
+        require_plain_name("'campaign'", name.strip())
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
     description = raw.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(f"{source}: 'description' must be a string")
@@ -125,6 +133,10 @@ def parse_campaign(
     duration = raw.get("duration_s") if duration_s is None else duration_s
     if duration is not None:
         _require_positive_number(duration, "duration_s", source)
+        try:
+            require_duration("'duration_s'", duration)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from None
         base_raw["simulation_duration"] = float(duration)
     common = _overrides(raw.get("set", {}), "set", source)
     base = _parse(base_raw, common, f"{source}: scenario (with 'set')")
@@ -137,7 +149,14 @@ def parse_campaign(
     names: set[str] = set()
     for i, group in enumerate(groups):
         where = f"groups[{i}]"
-        runs += _expand_group(group, where, names, base, base_raw, common, source)
+        room = None if limit is None else limit - len(runs)
+        runs += _expand_group(group, where, names, base, base_raw, common, source, room)
+        if len(runs) > MAX_CAMPAIGN_RUNS:
+            raise ConfigError(
+                f"{source}: the campaign has more than {MAX_CAMPAIGN_RUNS} runs (a judgement "
+                "bound on a campaign's memory and run time, MAX_CAMPAIGN_RUNS in "
+                "tiltquad_drake/core/limits.py); split it or use --limit"
+            )
         if limit is not None and len(runs) >= limit:
             runs = runs[:limit]
             break
@@ -152,7 +171,10 @@ def _expand_group(
     base_raw: dict[str, Any],
     common: dict[str, Any],
     source: str,
+    room: int | None = None,
 ) -> list[RunSpec]:
+    """The group's runs, at most ``room`` of them (what ``limit`` leaves; None: all). A group of
+    more than :data:`MAX_CAMPAIGN_RUNS` runs is an error before any is expanded."""
     group_keys = ("name", "set", *all_axes())
     if not isinstance(group, dict):
         raise ConfigError(f"{source}: '{where}' must be a mapping with keys {list(group_keys)}")
@@ -171,8 +193,17 @@ def _expand_group(
                 axes.append(build_axis(axis, group[axis], base))
             except ConfigError as exc:
                 raise ConfigError(f"{source}: '{where}.{axis}': {exc}") from None
+    count = math.prod(len(a) for a in axes)
+    if count > MAX_CAMPAIGN_RUNS and room is None:
+        raise ConfigError(
+            f"{source}: '{where}' ({name}) has {count} runs (the product of its axes' sizes), "
+            f"more than {MAX_CAMPAIGN_RUNS} (a judgement bound on a campaign's memory and run "
+            "time, MAX_CAMPAIGN_RUNS in tiltquad_drake/core/limits.py)"
+        )
     runs = []
     for index, combo in enumerate(itertools.product(*axes)):
+        if room is not None and index >= room:
+            break
         overrides, label = {**fixed, "name": f"{base.name}/{name}/{index}"}, {}
         for choice in combo:
             overrides.update(choice.overrides)
@@ -186,11 +217,12 @@ def _base_mapping(value: Any, source: str, base_dir: Path) -> dict[str, Any]:
     """The raw mapping of the base scenario: a file relative to the campaign, or inline."""
     if isinstance(value, str):
         path = Path(value) if Path(value).is_absolute() else base_dir / value
-        if not path.is_file():
-            raise ConfigError(f"{source}: 'scenario' file {str(path)!r} does not exist")
-        text = path.read_text()
+        try:
+            text = read_text(path, "'scenario' file")
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {exc}") from None
         parse_scenario(text, source=str(path))  # its own errors name its own file
-        return yaml_safe_load(text)
+        return parse_yaml(text, str(path))
     if isinstance(value, dict):
         parse_scenario(yaml.safe_dump(value), source=f"{source}: scenario")
         return copy.deepcopy(value)

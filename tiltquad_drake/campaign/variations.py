@@ -34,6 +34,7 @@ from collections.abc import Callable
 from typing import Any
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.limits import MAX_CAMPAIGN_RUNS
 from tiltquad_drake.vehicles import VEHICLES, Scenario, vehicle
 
 OFFSET_AXES = ("dx_m", "dy_m", "dz_m")
@@ -105,7 +106,7 @@ def seeds_axis(value: Any, base: Scenario) -> list[Choice]:
     if isinstance(value, dict):
         check_keys(value, ("first", "count"), required=("count",))
         first = integer(value.get("first", 0), "first", 0)
-        seeds = range(first, first + integer(value["count"], "count", 1))
+        seeds = range(first, first + run_count(value["count"]))
     else:
         seeds = [integer(s, f"[{i}]", 0) for i, s in enumerate(nonempty_list(value, ""))]
     if len(set(seeds)) != len(seeds):
@@ -163,10 +164,18 @@ def number(value: Any, where: str, minimum: float | None = None, strict: bool = 
     return float(value)
 
 
-def integer(value: Any, where: str, minimum: int) -> int:
+def integer(value: Any, where: str, minimum: int, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ConfigError(f"{where} must be an integer >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ConfigError(f"{where} must be an integer in [{minimum}, {maximum}], got {value}")
     return value
+
+
+def run_count(value: Any, where: str = "count") -> int:
+    """A number of runs an axis draws: an integer in [1, MAX_CAMPAIGN_RUNS] (a judgement bound
+    on a campaign's size, in ``tiltquad_drake/core/limits.py``)."""
+    return integer(value, where, 1, MAX_CAMPAIGN_RUNS)
 
 
 def clean(x: float) -> float:

@@ -66,12 +66,60 @@ def fail(prog: str, message: str) -> int:
 
 
 def silence() -> None:
-    """--quiet: no Python warnings (the path's clearance note) and no Drake INFO lines."""
+    """--quiet: no Python warnings (the path's clearance note), no Drake INFO lines (Meshcat's
+    "listening for connections" among them), no ``distributed`` log lines."""
     import logging
     import warnings
 
     warnings.simplefilter("ignore")
-    logging.getLogger("drake").setLevel(logging.WARNING)
+    for name in ("drake", "distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.ERROR)
+
+
+def interrupted(prog: str, exc: BaseException, what: str = "nothing was written") -> int:
+    """The one line of a command stopped by Ctrl-C or SIGTERM; return 130 or 143."""
+    from tiltquad_drake.core.simulation import interrupt_exit_code
+
+    code = interrupt_exit_code(exc)
+    name = "SIGTERM" if code == 143 else "Ctrl-C"
+    sys.stderr.write(f"{prog}: interrupted ({name}); {what}\n")
+    return code
+
+
+def figure(value: Any) -> str:
+    """A metric as a short plain text: 4 significant digits, lists element-wise."""
+    if isinstance(value, bool) or value is None:
+        return json.dumps(value)
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(figure(v) for v in value) + "]"
+    if isinstance(value, dict) and "median" in value:
+        return f"median {figure(value['median'])}"
+    return str(value)
+
+
+def summary_lines(name: str, metrics: dict[str, Any], keys: Sequence[str]) -> list[str]:
+    """The short end-of-run summary: the outcome line, then the vehicle's key figures."""
+    outcome = "completed" if metrics.get("completed") else "NOT completed"
+    sim, wall = metrics.get("simulated_time_s"), metrics.get("wall_time_s")
+    line = f"{name}: {outcome}, {figure(sim)} s simulated in {figure(wall)} s"
+    if metrics.get("failure"):
+        line += f" ({metrics['failure']})"
+    shown = [f"{k} {figure(metrics[k])}" for k in keys if k in metrics]
+    lines = [line]
+    for start in range(0, len(shown), 3):
+        lines.append("  " + ", ".join(shown[start : start + 3]))
+    return lines
+
+
+def unhealthy_warning(prog: str, metrics: dict[str, Any]) -> str | None:
+    """The warning line of a run whose controller was not healthy (``controller_healthy``)."""
+    if metrics.get("controller_healthy", True):
+        return None
+    from tiltquad_drake.core.health import describe
+
+    return f"{prog}: warning: the controller was not healthy: {describe(metrics)}"
 
 
 def scenario_flags() -> dict[str, tuple[str, str, dict]]:
@@ -111,7 +159,10 @@ def simulate_parser(prog: str = "tiltquad simulate") -> argparse.ArgumentParser:
         p.add_argument(flag, **options)
     p.add_argument("--seed", type=nonnegative_int, help="override the scenario's random_seed")
     p.add_argument("--duration", type=positive_float, help="simulate only this long (s)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress bar, warnings, Meshcat lines or summary"
+    )
+    p.add_argument("--metrics", action="store_true", help="print the full metrics as JSON")
     p.add_argument("--meshcat", action="store_true", help="show the run live in Meshcat")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument(
@@ -123,21 +174,43 @@ def simulate_parser(prog: str = "tiltquad simulate") -> argparse.ArgumentParser:
 
 
 def simulate_main(argv: Sequence[str] | None = None, prog: str = "tiltquad simulate") -> int:
-    """``tiltquad simulate``: run one scenario into its output folder."""
+    """``tiltquad simulate``: run one scenario into its output folder.
+
+    Exit codes: 0 done (also for a run that stopped early: the outputs say why), 2 bad input
+    (one line, nothing written), 130 / 143 stopped by Ctrl-C / SIGTERM (the partial log and
+    metrics are written when the simulation had started).
+    """
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # tiny matrices: threads only add jitter
     args = simulate_parser(prog).parse_args(argv)
     if args.quiet:
         silence()
+    from tiltquad_drake.core.simulation import terminate_as_interrupt
+
+    try:
+        with terminate_as_interrupt():
+            return _simulate(args, prog)
+    except KeyboardInterrupt as exc:  # before or after the simulation: nothing half-written
+        return interrupted(prog, exc)
+
+
+def _simulate(args: argparse.Namespace, prog: str) -> int:
+    from tiltquad_drake.core.limits import require_duration
+    from tiltquad_drake.core.output import check_output_dir
     from tiltquad_drake.core.progress import simulated_time_bar
     from tiltquad_drake.vehicles import load_scenario, vehicle_of
 
     try:
+        if args.out is not None:
+            check_output_dir(args.out)  # before loading anything: a bad path loses no run
+        if args.duration is not None:
+            require_duration("--duration", args.duration)
         scenario = load_scenario(args.scenario)
         if args.seed is not None:
             scenario.random_seed = args.seed
             scenario.validate()
         apply_scenario_flags(scenario, args)
-        out = args.out or OUT_ROOT / scenario.name
+        out = Path(args.out or OUT_ROOT / scenario.name)
+        check_output_dir(out)
         meshcat = None
         if args.meshcat:
             from pydrake.geometry import StartMeshcat
@@ -145,10 +218,11 @@ def simulate_main(argv: Sequence[str] | None = None, prog: str = "tiltquad simul
             meshcat = StartMeshcat()
             print(f"Meshcat: {meshcat.web_url()}", flush=True)
         duration = args.duration or scenario.simulation_duration
+        contract = vehicle_of(scenario)
         with simulated_time_bar(duration, scenario.name, enabled=not args.quiet) as progress:
-            result = vehicle_of(scenario).run(
+            result = contract.run(
                 scenario,
-                Path(out),
+                out,
                 duration_s=duration,
                 progress=progress,
                 figures=not args.no_figures,
@@ -157,9 +231,24 @@ def simulate_main(argv: Sequence[str] | None = None, prog: str = "tiltquad simul
             )
     except ConfigError as exc:
         return fail(prog, str(exc))
-    if not args.quiet:
-        print(json.dumps(result.metrics, indent=2))
-        print(f"outputs in {out}")
+    metrics = result.metrics
+    if args.metrics:
+        print(json.dumps(metrics, indent=2))
+    elif not args.quiet:
+        print("\n".join(summary_lines(scenario.name, metrics, contract.summary_keys)))
+        print(f"outputs in {out} (every metric in {out / 'metrics.json'})")
+    warning = unhealthy_warning(prog, metrics)
+    if warning:  # the run's outcome, not a Python warning: printed even with --quiet
+        sys.stderr.write(warning + "\n")
+    if metrics.get("interrupted"):
+        import signal
+
+        signum = int(signal.Signals[metrics["interrupted"]])
+        sys.stderr.write(
+            f"{prog}: interrupted ({metrics['interrupted']}); {metrics.get('failure')}: the "
+            f"partial log and metrics are in {out}\n"
+        )
+        return 128 + signum
     return 0
 
 

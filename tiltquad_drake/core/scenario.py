@@ -20,19 +20,48 @@ from pydrake.common.yaml import yaml_load_typed
 
 from tiltquad_drake.core.errors import ConfigError
 
+#: Largest input file read (bytes): scenario and campaign files are a few kB.
+MAX_INPUT_BYTES = 1_000_000
+
 
 def read_text(path: str | os.PathLike[str], what: str = "scenario file") -> str:
-    """The text of a YAML input file, or a :class:`ConfigError` saying why it cannot be read."""
+    """The text of a YAML input file, or a :class:`ConfigError` saying why it cannot be read:
+    missing, a folder or a device, larger than :data:`MAX_INPUT_BYTES`, binary (a NUL byte), or
+    not UTF-8."""
     path = Path(path)
-    if not path.is_file():
+    if path.is_dir():
+        raise ConfigError(f"{what} {str(path)!r} is a folder, not a file")
+    if not path.exists():
         raise ConfigError(f"{what} {str(path)!r} does not exist")
-    return path.read_text()
+    if not path.is_file():
+        raise ConfigError(f"{what} {str(path)!r} is not a regular file")
+    try:
+        with path.open("rb") as handle:
+            data = handle.read(MAX_INPUT_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"{what} {str(path)!r} cannot be read: {exc.strerror}") from None
+    if len(data) > MAX_INPUT_BYTES:
+        raise ConfigError(
+            f"{what} {str(path)!r} is larger than {MAX_INPUT_BYTES} bytes: not a {what}"
+        )
+    if b"\0" in data:
+        raise ConfigError(f"{what} {str(path)!r} is a binary file, not YAML text")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: {data[exc.start]:#04x})"
+        ) from None
+    return text.removeprefix("\ufeff")
 
 
 def parse_yaml(text: str, source: str) -> Any:
-    """The YAML document in ``text``, or one :class:`ConfigError` line naming ``source``."""
+    """The YAML document in ``text``, or one :class:`ConfigError` line naming ``source``: not
+    YAML, a key given twice in one mapping (at any depth), or more than one document."""
     try:
         return yaml_safe_load(text)
+    except DuplicateKeyError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
 
@@ -59,9 +88,34 @@ def load_typed(
     return raw, value
 
 
+class DuplicateKeyError(yaml.YAMLError):
+    """A mapping names one key twice (YAML's last-one-wins would hide the first)."""
+
+
 class _Loader(yaml.SafeLoader):
     """SafeLoader that reads ``1e-6`` as a float, as YAML 1.2 and ``yaml_load_typed`` do
-    (PyYAML's YAML 1.1 rules need a dot and a signed exponent, and give the string '1e-6')."""
+    (PyYAML's YAML 1.1 rules need a dot and a signed exponent, and give the string '1e-6'),
+    and that refuses a key given twice in one mapping, at any depth."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                continue  # the base class reports unhashable keys
+            line = key_node.start_mark.line + 1
+            if key in seen:
+                where = _mapping_path(self, node)
+                raise DuplicateKeyError(
+                    f"key '{where}{key}' is given twice (lines {seen[key]} and {line}); YAML "
+                    "would keep only the last one: remove or rename one"
+                )
+            seen[key] = line
+        return super().construct_mapping(node, deep=deep)
 
 
 _Loader.add_implicit_resolver(
@@ -71,9 +125,42 @@ _Loader.add_implicit_resolver(
 )
 
 
+def _mapping_path(loader: "_Loader", target: yaml.Node) -> str:
+    """The dotted path (``tilt.vehicle.``) of mapping ``target`` in the loader's document."""
+    root = getattr(loader, "_root_node", None)
+    if root is None:
+        return ""
+
+    def walk(node: yaml.Node, prefix: str) -> str | None:
+        if node is target:
+            return prefix
+        if isinstance(node, yaml.MappingNode):
+            for key_node, value_node in node.value:
+                name = getattr(key_node, "value", "?")
+                found = walk(value_node, f"{prefix}{name}.")
+                if found is not None:
+                    return found
+        elif isinstance(node, yaml.SequenceNode):
+            for i, item in enumerate(node.value):
+                found = walk(item, f"{prefix.rstrip('.')}[{i}].")
+                if found is not None:
+                    return found
+        return None
+
+    return walk(root, "") or ""
+
+
 def yaml_safe_load(text: str) -> Any:
     """``yaml.safe_load`` with the float rule of :class:`_Loader` (for scenario-like files)."""
-    return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    loader = _Loader(text)
+    try:
+        root = loader.get_single_node()
+        if root is None:
+            return None
+        loader._root_node = root
+        return loader.construct_document(root)
+    finally:
+        loader.dispose()
 
 
 def _check_against_schema(raw: Any, schema: type, prefix: str, source: str) -> None:

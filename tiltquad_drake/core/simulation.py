@@ -6,14 +6,25 @@ time, asks the vehicle's ``stop`` rule at every step whether to end the run (a c
 reaching the ground), and turns an exception inside the simulation (an integrator failure, a
 non-finite signal caught by a system's input check) into a ``failure`` message instead of a
 crash, so the caller still writes the log up to that point.
+
+**Signals.** While a simulation runs in the main thread, SIGINT (Ctrl-C) and SIGTERM do not
+kill it: the first one stops it at the end of the current step (:attr:`Outcome.interrupted`
+names the signal), so the caller writes the partial log and metrics, marked interrupted, and the
+command line exits with 128 + the signal number (130, 143). A second signal while the first is
+being handled raises :class:`Interrupted` at once (nothing more is written). Outside a
+simulation, :func:`terminate_as_interrupt` makes SIGTERM raise :class:`Interrupted` like Ctrl-C
+raises ``KeyboardInterrupt``, so a command cleans up and prints one line for both.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import gc
+import signal
+import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -28,6 +39,64 @@ from tiltquad_drake.core.vehicle import Progress
 PROGRESS_EVERY_S = 0.25
 #: Exceptions of a simulation step that end the run with a ``failure`` (not a crash).
 SIMULATION_ERRORS = (RuntimeError, ValueError, ArithmeticError)
+#: The signals that stop a simulation cleanly at the next step.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM outside a simulation step (or a second one): ``signum`` says which."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+    @property
+    def exit_code(self) -> int:
+        """The shell's convention: 128 + the signal number (130 SIGINT, 143 SIGTERM)."""
+        return 128 + self.signum
+
+
+def _raise_interrupted(signum: int, frame: object) -> None:
+    raise Interrupted(signum)
+
+
+def interrupt_exit_code(exc: BaseException) -> int:
+    """130 for Ctrl-C, 143 for SIGTERM: the exit code of a command stopped by ``exc``."""
+    return exc.exit_code if isinstance(exc, Interrupted) else 128 + int(signal.SIGINT)
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises :class:`Interrupted` (in the main thread) while the block runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_interrupted)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextlib.contextmanager
+def _stop_on_signals(received: list[int]) -> Iterator[None]:
+    """Record SIGINT/SIGTERM in ``received`` instead of raising (main thread only); a second
+    signal raises :class:`Interrupted`."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # a Dask worker thread: signals are the worker process's business
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        if received:
+            raise Interrupted(signum)
+        received.append(int(signum))
+
+    previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 @dataclasses.dataclass
@@ -38,6 +107,7 @@ class Outcome:
     stopped: str | None  # the stop rule's reason, or None
     failure: str | None  # "<ExceptionType> at t = … s: message", or None
     wall_time_s: float
+    interrupted: str | None = None  # "SIGINT" or "SIGTERM" when a signal stopped the run
 
     @property
     def context(self) -> Context:
@@ -46,6 +116,13 @@ class Outcome:
     @property
     def time_s(self) -> float:
         return self.context.get_time()
+
+    @property
+    def interruption(self) -> str | None:
+        """The run's failure message "interrupted by SIGINT at t = … s", or None."""
+        if self.interrupted is None:
+            return None
+        return f"interrupted by {self.interrupted} at t = {self.time_s:.3f} s"
 
 
 def make_simulator(diagram: Diagram, settings: SimulatorSettings) -> Simulator:
@@ -66,7 +143,8 @@ def simulate(
 ) -> Outcome:
     """Simulate ``diagram`` from t = 0 to ``duration_s`` (or until ``stop`` gives a reason).
 
-    ``initialize(root_context)`` sets initial states before the run starts.
+    ``initialize(root_context)`` sets initial states before the run starts. SIGINT and SIGTERM
+    stop the run at the next step (see the module docstring).
     """
     if not duration_s > 0:
         raise ConfigError(f"duration must be > 0 s, got {duration_s}")
@@ -75,9 +153,12 @@ def simulate(
     if initialize is not None:
         initialize(root)
     stopped: list[str] = []
+    received: list[int] = []
     next_report = [0.0]
 
     def monitor(context: Context) -> EventStatus:
+        if received:
+            return EventStatus.ReachedTermination(diagram, "interrupted")
         t = context.get_time()
         if progress is not None and t >= next_report[0]:
             progress(t)
@@ -95,17 +176,20 @@ def simulate(
     gc.freeze()
     start = time.perf_counter()
     failure = None
-    try:
-        simulator.Initialize()
-        simulator.AdvanceTo(duration_s)
-    except SIMULATION_ERRORS as exc:
-        failure = f"{type(exc).__name__} at t = {root.get_time():.3f} s: {exc}".splitlines()[0]
-    finally:
-        gc.unfreeze()
+    with _stop_on_signals(received):
+        try:
+            simulator.Initialize()
+            simulator.AdvanceTo(duration_s)
+        except SIMULATION_ERRORS as exc:
+            failure = f"{type(exc).__name__} at t = {root.get_time():.3f} s: {exc}"
+            failure = failure.splitlines()[0]
+        finally:
+            gc.unfreeze()
     wall = time.perf_counter() - start
     if progress is not None:
         progress(root.get_time())
-    return Outcome(simulator, stopped[0] if stopped else None, failure, wall)
+    interrupted = signal.Signals(received[0]).name if received else None
+    return Outcome(simulator, stopped[0] if stopped else None, failure, wall, interrupted)
 
 
 def collect_logs(

@@ -1,24 +1,64 @@
 """Small checks shared by every parameter dataclass and system input.
 
 Each raises :class:`~tiltquad_drake.core.errors.ConfigError` with the field name and the allowed
-range,
-so a bad value is reported where it enters rather than as a NaN deep inside a simulation.
+range, so a bad value is reported where it enters rather than as a NaN deep inside a simulation.
+Values are shown as the user wrote them (:func:`plain_number`: ``0.5``, ``[1.0, 2.0]``, never
+``np.float64(0.5)``).
 """
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
 
 
+def plain_number(value: Any) -> str:
+    """``value`` as a user reads it: NumPy scalars and arrays as plain numbers and lists."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(plain_number(v) for v in value) + "]"
+    if isinstance(value, bool | np.bool_):
+        return str(bool(value)).lower()
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating):
+        x = float(value)
+        if math.isnan(x):
+            return "nan"
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        return repr(x)
+    return repr(value)
+
+
+#: A plain file name: what a scenario's or campaign's ``name`` may be (it names a folder).
+_PLAIN_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}$")
+
+
+def require_plain_name(name: str, value: Any) -> str:
+    """Raise unless ``value`` is a plain file name (letters, digits, ``_ . + -``; no path
+    separators, no leading dot, at most 100 characters): it becomes a folder of ``out/``."""
+    if not isinstance(value, str) or not _PLAIN_NAME.match(value):
+        raise ConfigError(
+            f"{name} must be a plain file name (letters, digits, '_', '.', '+', '-'; not "
+            f"starting with '.' or '-'; at most 100 characters) because it names the output "
+            f"folder, got {value!r}"
+        )
+    return value
+
+
 def require_finite(name: str, value: float | Sequence[float] | np.ndarray) -> np.ndarray:
     """Return ``value`` as an array, or raise if any entry is NaN or infinite."""
     arr = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{name} must be finite, got {value!r}")
+        raise ConfigError(f"{name} must be finite, got {plain_number(value)}")
     return arr
 
 
@@ -26,7 +66,7 @@ def require_positive(name: str, value: float) -> float:
     """Raise unless ``value`` is a finite number > 0."""
     require_finite(name, value)
     if not value > 0:
-        raise ConfigError(f"{name} must be > 0, got {value!r}")
+        raise ConfigError(f"{name} must be > 0, got {plain_number(value)}")
     return float(value)
 
 
@@ -34,7 +74,7 @@ def require_nonnegative(name: str, value: float) -> float:
     """Raise unless ``value`` is a finite number >= 0."""
     require_finite(name, value)
     if not value >= 0:
-        raise ConfigError(f"{name} must be >= 0, got {value!r}")
+        raise ConfigError(f"{name} must be >= 0, got {plain_number(value)}")
     return float(value)
 
 
@@ -50,7 +90,10 @@ def require_in_range(name: str, value: float, low: float, high: float) -> float:
     """Raise unless ``low <= value <= high`` (finite)."""
     require_finite(name, value)
     if not low <= value <= high:
-        raise ConfigError(f"{name} must be in [{low}, {high}], got {value!r}")
+        raise ConfigError(
+            f"{name} must be in [{plain_number(low)}, {plain_number(high)}], got "
+            f"{plain_number(value)}"
+        )
     return float(value)
 
 
@@ -72,5 +115,5 @@ def check_input_vector(system: str, port: str, value: np.ndarray, size: int) -> 
     if arr.shape != (size,):
         raise ConfigError(f"{system}: input '{port}' must have size {size}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{system}: input '{port}' is not finite: {arr}")
+        raise ConfigError(f"{system}: input '{port}' is not finite: {plain_number(arr)}")
     return arr

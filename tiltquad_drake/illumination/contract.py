@@ -21,6 +21,10 @@ class IlluminationVehicle(Vehicle):
     publisher = "tiltquad_drake.illumination.scene.animation:publish_illumination_run"
     player = "tiltquad_drake.illumination.scene.replay:play_live"
     commands = {"compare-illumination": "tiltquad_drake.illumination.compare:main"}
+    summary_keys = (
+        "controller_healthy", "control_effort", "illuminance_min", "constraint_violation_max",
+        "spot_speed_rms", "solver_failures",
+    )  # fmt: skip
     campaign_columns = campaign.CAMPAIGN_COLUMNS
 
     def build_diagram(self, scenario: Any, *, meshcat: Any = None) -> Any:

@@ -22,6 +22,7 @@ import math
 
 import numpy as np
 
+from tiltquad_drake.core.health import controller_health
 from tiltquad_drake.core.stats import percentiles_ms
 from tiltquad_drake.illumination.control.constraints import paper_bounds
 from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, TIMING_FIELDS
@@ -160,5 +161,7 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
         "qp_iterations_median": float(np.median(iters[solved])) if solved.any() else None,
         "softened_steps": int(ran[:, s_idx["softened"]].sum()),
         "solver_failures": int(ran[-1, s_idx["failures"]]) if len(ran) else 0,
+        # The rule of tiltquad_drake.core.health over the steps' ``fallback`` flags.
+        **controller_health(ran[:, s_idx["fallback"]] > 0.5),
         "units": UNITS,
     }

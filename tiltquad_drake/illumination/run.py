@@ -9,6 +9,10 @@
 scenario, field names). The file is identical byte for byte between runs of the same scenario
 (nothing is random; ``seed`` is recorded for the campaign tools). The wall-clock ``timing``
 (N×3, ``TIMING_FIELDS``) is written to ``timing.npz`` beside it.
+
+The folder is checked, locked and written as one run (:func:`~tiltquad_drake.core.output.
+staged_run_dir`), and a run stopped by SIGINT/SIGTERM writes its partial log and metrics,
+``interrupted`` naming the signal, as the tilt run does.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
+from tiltquad_drake.core.output import staged_run_dir
 from tiltquad_drake.core.simulation import collect_logs, simulate
 from tiltquad_drake.core.validation import require_positive
 from tiltquad_drake.core.vehicle import Progress, RunResult
@@ -61,11 +66,25 @@ def run_illumination(
     ``meshcat``, the run is shown live. ``replay`` writes ``replay.html`` (recorded in
     ``meshcat``, or a short-lived loopback one).
     """
+    with staged_run_dir(out_dir) as stage:  # checked and locked before the simulation
+        result = _run_into(scenario, stage, duration_s, progress, figures, replay, meshcat)
+    result.files = [pathlib.Path(out_dir) / f.relative_to(stage) for f in result.files]
+    return result
+
+
+def _run_into(
+    scenario: Scenario,
+    out_dir: pathlib.Path,
+    duration_s: float | None,
+    progress: Progress | None,
+    figures: bool,
+    replay: bool,
+    meshcat: Any,
+) -> RunResult:
     config = scenario.illumination
     config.validate()
     duration = scenario.simulation_duration if duration_s is None else duration_s
     require_positive("duration_s", duration)
-    out_dir = pathlib.Path(out_dir)
     decorate = meshcat_decorator(meshcat, config.task.min_illuminance_lx)
     systems = build_illumination_diagram(config, decorate=decorate)
 
@@ -84,7 +103,7 @@ def run_illumination(
         stop=stop,
         progress=progress,
     )
-    failure = outcome.stopped or outcome.failure
+    failure = outcome.stopped or outcome.failure or outcome.interruption
     log = collect_log(systems, outcome.context, config)
     log["completed"] = np.array(failure is None)
     meta = {
@@ -110,6 +129,7 @@ def run_illumination(
         wall_time_s=wall,
         simulated_time_s=sim_time,
         real_time_factor=sim_time / wall if wall > 0 else None,
+        interrupted=outcome.interrupted,
     )
     # Wall-clock solve times go to timing.npz so that log.npz is reproducible byte for byte.
     timing = log.pop("timing")

@@ -23,6 +23,7 @@ from tiltquad_drake.campaign.variations import (
     nonempty_list,
     number,
     offsets,
+    run_count,
     seeds_axis,
 )
 from tiltquad_drake.core.errors import ConfigError
@@ -125,7 +126,7 @@ def _mismatch(value: Any, base: Scenario) -> list[Choice]:
 
 def _random_mismatch(value: Any, base: Scenario) -> list[Choice]:
     check_keys(value, ("count", "seed", *MISMATCH_FIELDS), required=("count",))
-    count = integer(value["count"], "count", 1)
+    count = run_count(value["count"])
     rng = np.random.default_rng(integer(value.get("seed", 0), "seed", 0))
     ranges = {}
     for f in MISMATCH_FIELDS:

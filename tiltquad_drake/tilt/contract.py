@@ -38,6 +38,10 @@ class TiltVehicle(Vehicle):
     publisher = "tiltquad_drake.tilt.scene.animation:publish_run"
     player = "tiltquad_drake.tilt.scene.replay:play_live"
     commands = {"compare": "tiltquad_drake.tilt.compare:main"}
+    summary_keys = (
+        "controller_healthy", "position_error_at_20s", "position_error_max_after_1s",
+        "position_error_final", "min_clearance", "solver_failures",
+    )  # fmt: skip
     scenario_flags = {
         "--solver": ("nmpc.solver", {"choices": SOLVERS, "help": "override the NMPC back end"}),
         "--input-target": (

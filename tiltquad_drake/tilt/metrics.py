@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from tiltquad_drake.core.health import controller_health
 from tiltquad_drake.core.stats import percentiles_ms
 from tiltquad_drake.tilt.control.interface import STATUS_SUCCESS
 from tiltquad_drake.tilt.dynamics import TiltState
@@ -99,6 +100,8 @@ def tilt_metrics(
         "controller_step_ms": percentiles_ms(np.asarray(controller_step_s, float)),
         "solver_failures": int(solver_failures),
         "solver_nonsuccess_samples": int(np.sum(stats[:, 1] != STATUS_SUCCESS)),
+        # The rule of tiltquad_drake.core.health: a step fell back when its status is not success.
+        **controller_health(stats[:, 1] != STATUS_SUCCESS),
         "allocator_saturated_samples": int(np.sum(np.any(log["allocator_saturated"] > 0.5, 1))),
         "wall_time_s": float(wall_time_s),
         "real_time_factor": float(simulated / wall_time_s) if wall_time_s > 0 else None,

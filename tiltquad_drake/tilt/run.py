@@ -10,6 +10,11 @@ Outputs in the run folder (each written atomically):
   update) on its own grid ``update_time`` (one entry per update, at k·Ts).
 - ``metrics.json``: the figures of :func:`tiltquad_drake.tilt.metrics.tilt_metrics`.
 - PNG figures (:mod:`.plots`) and ``replay.html`` (Meshcat animation, one offline file).
+
+The folder is checked, locked and written as one run (:func:`~tiltquad_drake.core.output.
+staged_run_dir`): files go to a fresh temporary folder that replaces ``out_dir`` at the end.
+A run stopped by SIGINT/SIGTERM writes its partial log and metrics, ``interrupted`` naming the
+signal and ``failure`` saying when.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import numpy as np
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
 from tiltquad_drake.core.log_format import pack_meta
+from tiltquad_drake.core.output import staged_run_dir
 from tiltquad_drake.core.simulation import collect_logs, simulate
 from tiltquad_drake.core.vehicle import Progress, RunResult
 from tiltquad_drake.tilt.diagram import TiltDiagram, build_tilt_diagram
@@ -92,7 +98,8 @@ def simulate_tilt(
     log = _collect_log(built, root)
     facts = {
         "collision": collision,
-        "failure": outcome.failure,
+        "failure": outcome.failure or outcome.interruption,
+        "interrupted": outcome.interrupted,
         "wall_time_s": outcome.wall_time_s,
         "solver_failures": _controller_value(built, root, "failure_count", 0),
         "controller_step_s": np.asarray(
@@ -128,6 +135,24 @@ def run_tilt(
     **build_options: Any,
 ) -> RunResult:
     """Simulate ``scenario`` and write log, timing, metrics, figures and replay into ``out_dir``."""
+    with staged_run_dir(out_dir) as stage:  # checked and locked before the simulation
+        result = _run_into(
+            scenario, stage, duration_s, progress, figures, replay, meshcat, build_options
+        )
+    result.files = [Path(out_dir) / f.relative_to(stage) for f in result.files]
+    return result
+
+
+def _run_into(
+    scenario: Scenario,
+    out_dir: Path,
+    duration_s: float | None,
+    progress: Progress | None,
+    figures: bool,
+    replay: bool,
+    meshcat: Any,
+    build_options: dict[str, Any],
+) -> RunResult:
     tilt = scenario.tilt
     duration = scenario.simulation_duration if duration_s is None else duration_s
     built, log, facts = simulate_tilt(
@@ -159,7 +184,7 @@ def run_tilt(
         wall_time_s=facts["wall_time_s"],
         failure=facts["failure"],
     )
-    out_dir = Path(out_dir)
+    metrics["interrupted"] = facts["interrupted"]
     files = [out_dir / "log.npz", out_dir / "timing.npz", out_dir / "metrics.json"]
     write_npz_atomic(files[0], {**log, "meta": pack_meta(meta)})
     steps = facts["controller_step_s"]
