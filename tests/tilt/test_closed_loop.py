@@ -1,7 +1,10 @@
 """The tilting-quadrotor closed loop: planner → NMPC → allocation → rotors → aero → plant.
 
 Shortened runs for every back end, and full 25 s runs with the fast ``rti`` back end
-(about 3 s each) that check the report's figures and the physics of the aero effects.
+(about 3 s each) that check the report's figures and the physics of the aero effects. The
+figures of the controller without obstacle rows are checked on the edited, clearance-aware
+path (``tilt_clearance_path``, the former nominal scenario); the obstacle-aware runs on the
+report's own path are in ``test_obstacle_avoidance.py``.
 """
 
 import warnings
@@ -36,7 +39,7 @@ def short_runs():
     """The first 4 s of the nominal scenario with SNOPT and RTI, the first 1 s with IPOPT."""
     runs = {}
     for solver, duration in (("snopt", 4.0), ("rti", 4.0), ("ipopt", 1.0)):
-        _, log, facts = _simulate(_scenario("tilt_nominal", solver=solver), duration)
+        _, log, facts = _simulate(_scenario("tilt_clearance_path", solver=solver), duration)
         runs[solver] = (log, facts)
     return runs
 
@@ -63,8 +66,8 @@ def test_back_ends_solve_the_same_problem(short_runs):
 
 @pytest.fixture(scope="module")
 def full_nominal():
-    with_aero = _simulate(_scenario("tilt_nominal", solver="rti"))
-    scenario = _scenario("tilt_nominal", solver="rti")
+    with_aero = _simulate(_scenario("tilt_clearance_path", solver="rti"))
+    scenario = _scenario("tilt_clearance_path", solver="rti")
     scenario.tilt.aero.ground_effect = False
     scenario.tilt.aero.ceiling_effect = False
     without_aero = _simulate(scenario)

@@ -72,7 +72,8 @@ def test_bad_settings_name_the_field(gain, limit):
 
 
 def _mismatched(observer: bool):
-    scenario = load_scenario(DIAGRAMS / "tilt_nominal.yaml")
+    # The edited path without obstacle rows: the report's controller as it is.
+    scenario = load_scenario(DIAGRAMS / "tilt_clearance_path.yaml")
     scenario.tilt.nmpc.solver = "rti"
     scenario.tilt.mismatch.mass_scale = 1.2
     scenario.tilt.disturbance_observer.enabled = observer

@@ -15,6 +15,7 @@ Every logger samples at the controller period so all signals share one time grid
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.geometry import Meshcat
@@ -34,6 +35,9 @@ from tiltquad_drake.tilt.systems.sensor_noise import StateNoise
 from tiltquad_drake.tilt.systems.voliro_allocator import VoliroAllocator
 from tiltquad_drake.tilt.systems.wind import WindDisturbance
 
+if TYPE_CHECKING:
+    from tiltquad_drake.tilt.estimation import EstimationBlocks
+
 
 @dataclasses.dataclass
 class TiltDiagram:
@@ -45,6 +49,8 @@ class TiltDiagram:
     planner: WaypointPlanner
     safety: SafetyMonitor
     loggers: dict[str, VectorLogSink]
+    # The sensors, filter and monitor of estimation mode ``ekf`` (tilt/estimation.py), or None.
+    estimation: EstimationBlocks | None = None
 
 
 def build_tilt_diagram(
@@ -72,14 +78,37 @@ def build_tilt_diagram(
 
     # One horizon and one seed for the whole run: the NMPC's horizon, the scenario's seed.
     planner_params = dataclasses.replace(config.planner, horizon=config.nmpc.horizon)
-    planner = add("planner", WaypointPlanner(planner_params, room))
+    # The scenario's collision shape, for the monitor, the planner's note and the NMPC's rows.
+    shape = config.safety.shape(vehicle.arm_length_m, vehicle.rotor_radius_m)
+    obstacle_rows = not open_loop and config.nmpc.obstacles.enabled
+    if config.safety.vehicle_shape != "reference":
+        planner_params = dataclasses.replace(
+            planner_params, drone_radius_m=shape.radius_m, drone_half_height_m=shape.half_height_m
+        )
+    planner = add(
+        "planner",
+        WaypointPlanner(
+            planner_params,
+            room,
+            obstacle_constraints=obstacle_rows,
+            obstacle_margin_m=config.nmpc.obstacles.margin_m,
+        ),
+    )
     if open_loop:
         controller = add("controller", ConstantVectorSource(vehicle.hover_wrench()))
     else:
         from tiltquad_drake.tilt.control.nmpc import TiltQuadNmpc
 
         controller = add(
-            "nmpc", TiltQuadNmpc(config.nmpc, vehicle, solver=solver, **(nmpc_options or {}))
+            "nmpc",
+            TiltQuadNmpc(
+                config.nmpc,
+                vehicle,
+                solver=solver,
+                shape=shape,
+                room=room,
+                **(nmpc_options or {}),
+            ),
         )
     allocator = add(
         "allocator",
@@ -111,6 +140,16 @@ def build_tilt_diagram(
         noise = add("sensor_noise", StateNoise(config.sensor_noise, seed))
         connect(state, noise.GetInputPort("state"))
         measured = noise.GetOutputPort("measured_state")
+    estimation = None
+    if config.estimation_mode == "ekf":  # sensors and filter between the plant and the NMPC
+        from tiltquad_drake.tilt.estimation import add_ekf
+
+        estimation = add_ekf(
+            builder, config, seed=seed, actual=actual, state=state,
+            wrench_actual=aero.GetOutputPort("wrench"), wind_force=wind.GetOutputPort("force"),
+            command=controller.GetOutputPort("wrench"),
+        )  # fmt: skip
+        measured = estimation.estimated_state
     if not open_loop:
         connect(measured, controller.GetInputPort("state"))
         connect(
@@ -119,6 +158,8 @@ def build_tilt_diagram(
         )
     command = controller.get_output_port(0) if open_loop else controller.GetOutputPort("wrench")
     to_allocator = command
+    if estimation is not None:  # the EKF cancels its estimated force as the observer does
+        to_allocator = estimation.wrench
     observer = None
     if config.disturbance_observer.enabled:
         observer = add(
@@ -168,12 +209,17 @@ def build_tilt_diagram(
         "disturbance_force": wind.GetOutputPort("force"),
         "safety": safety.GetOutputPort("safety"),
     }
-    if measured is not state:
+    if measured is not state and estimation is None:
         signals["measured_state"] = measured
+    if estimation is not None:
+        signals.update(estimation.signals())
     if observer is not None:
         signals["disturbance_estimate"] = observer.GetOutputPort("estimate")
     if not open_loop:
         signals["solver_stats"] = controller.GetOutputPort("solver_stats")
+    if obstacle_rows:  # optional signals: the plan and its obstacle rows, for the replay
+        for name in ("predicted_positions", "obstacle_constraints", "obstacle_stats"):
+            signals[name] = controller.GetOutputPort(name)
     loggers = {}
     for name, port in signals.items():
         logger = LogVectorOutput(port, builder, publish_period=ts)
@@ -181,4 +227,4 @@ def build_tilt_diagram(
         loggers[name] = logger
     diagram = builder.Build()
     diagram.set_name("tilt_quadrotor_nmpc" if not open_loop else "tilt_quadrotor_open_loop")
-    return TiltDiagram(diagram, plant, controller, planner, safety, loggers)
+    return TiltDiagram(diagram, plant, controller, planner, safety, loggers, estimation=estimation)

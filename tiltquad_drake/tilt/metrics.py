@@ -9,7 +9,7 @@ import numpy as np
 
 from tiltquad_drake.core.health import controller_health
 from tiltquad_drake.core.stats import percentiles_ms
-from tiltquad_drake.tilt.control.interface import STATUS_SUCCESS
+from tiltquad_drake.tilt.control.interface import SLACK_TOL_M, STATUS_SUCCESS
 from tiltquad_drake.tilt.dynamics import TiltState
 
 
@@ -61,12 +61,15 @@ def tilt_metrics(
     controller_step_s: np.ndarray,
     wall_time_s: float,
     failure: str | None = None,
+    vehicle_shape: str | None = None,
 ) -> dict[str, Any]:
     """The metrics of ``metrics.json`` for a tilting-quadrotor run.
 
     ``collision`` is None or {"time": s, "obstacle": name}; ``controller_step_s`` are the
     measured wall times of the controller's discrete updates (s); ``failure`` is the message of
-    an exception that stopped the simulation, if any.
+    an exception that stopped the simulation, if any. ``vehicle_shape`` (the scenario's
+    ``safety.vehicle_shape``) is reported when given: ``min_clearance`` is of that shape. A log
+    with the NMPC's obstacle rows (``obstacle_stats``) adds the ``obstacle_*`` keys.
     """
     t = log["time"]
     e_p = position_error(log)
@@ -76,7 +79,7 @@ def tilt_metrics(
     last_s = t >= t[-1] - 1.0 + 1e-9
     after_1s = t >= 1.0
     simulated = float(t[-1]) if t.size else 0.0
-    return {
+    metrics = {
         # Ran the whole duration without touching the room (with stop_on_collision off, a
         # run that flew through a wall reaches the end but is not completed).
         "completed": collision is None and failure is None and simulated >= duration_s - 0.05,
@@ -106,3 +109,21 @@ def tilt_metrics(
         "wall_time_s": float(wall_time_s),
         "real_time_factor": float(simulated / wall_time_s) if wall_time_s > 0 else None,
     }
+    if vehicle_shape is not None:
+        metrics["vehicle_shape"] = vehicle_shape
+    if "obstacle_stats" in log:
+        obstacle = log["obstacle_stats"]
+        slack = obstacle[:, 0] > SLACK_TOL_M
+        metrics.update(
+            {
+                "obstacle_slack_steps": int(np.sum(slack)),
+                "obstacle_slack_steps_after_1s": int(np.sum(slack & after_1s)),
+                "obstacle_slack_max_m": float(np.max(obstacle[:, 0])) if t.size else 0.0,
+                "obstacle_binding_steps": int(np.sum(obstacle[:, 2] > 0.5)),
+            }
+        )
+    if "estimation_error" in log:  # estimation mode ekf: the filter's figures
+        from tiltquad_drake.tilt.estimation_metrics import estimation_metrics
+
+        metrics.update(estimation_metrics(log))
+    return metrics

@@ -26,11 +26,27 @@ that the corners of the inflated region are rounded (the true cylinder) rather t
 walls have no inside, so their distance is never negative; the boundaries are, outside the room.
 
 Everything works on arrays of points of shape (..., 3); one point costs about 20 µs.
+
+**Oriented airframe.** The ``physical`` vehicle shape (:mod:`~tiltquad_drake.tilt.safety_config`)
+is a flat cylinder of radius R (the rotor tips, l + ρ) and half-height h whose axis is the body z
+axis a = R(q) e_z. It is enclosed exactly by the vertical cylinder of :func:`oriented_extent`:
+half-height R sin θ + h cos θ (its support along e_z) and radius max_{|s| ≤ sin θ} R√(1 − s²) +
+h|s| (its largest support in a horizontal direction), θ the tilt of a from the vertical. Level,
+this is the cylinder itself; at the 0.03° attitude error of the report's flights the enclosure
+adds 0.3 mm. Clearances of the oriented shape are the exact clearances of that enclosure.
+
+**Gradients.** :meth:`Room.distance_gradients` returns, with each clearance, its gradient with
+respect to the centre (the unit normal of the nearest point of the obstacle inflated by the
+shape, a Minkowski sum, which is convex for every obstacle here) and the nearest point of the
+obstacle itself to the centre. The NMPC's obstacle rows are the first-order expansion d(p̄) +
+∇d(p̄)·(p − p̄) about a predicted position p̄: a supporting half-space of the inflated obstacle,
+so it never admits a point of it (convexity), and it is exact on the faces.
 """
 
 import dataclasses
 from typing import NamedTuple, Self
 
+import numba
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
@@ -264,6 +280,47 @@ class Room:
         )
         return np.concatenate([bound, walls], axis=-1)
 
+    @property
+    def kernel_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Room size (3), wall centres (W, 3) and half-extents (W, 3): the arguments of
+        :func:`distance_gradient_kernel`, as contiguous arrays."""
+        return (
+            np.ascontiguousarray(self.size_m, dtype=float),
+            np.ascontiguousarray(self._center, dtype=float).reshape(-1, 3),
+            np.ascontiguousarray(self._half, dtype=float).reshape(-1, 3),
+        )
+
+    def distance_gradients(
+        self,
+        points: np.ndarray | tuple[float, ...],
+        radius_m: float | np.ndarray = 0.0,
+        half_height_m: float | np.ndarray = 0.0,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Clearances of :meth:`distances`, their gradients and the obstacles' nearest points.
+
+        Returns d (..., M), ∂d/∂p (..., M, 3) and the point of each obstacle nearest to the
+        centre (..., M, 3), columns in :attr:`obstacle_names` order. Where a clearance is
+        positive its gradient is the unit outward normal of the inflated obstacle at its nearest
+        point; inside a thick box it is the normal of the face nearest the centre. A centre
+        exactly on a thin wall's plane takes the +axis side.
+        """
+        p = np.asarray(points, dtype=float)
+        if p.shape[-1:] != (3,):
+            raise ConfigError(f"points must have shape (..., 3), got {p.shape}")
+        flat = np.ascontiguousarray(p.reshape(-1, 3))
+        n = flat.shape[0]
+        r = np.ascontiguousarray(np.broadcast_to(np.asarray(radius_m, float), p.shape[:-1]))
+        h = np.ascontiguousarray(np.broadcast_to(np.asarray(half_height_m, float), p.shape[:-1]))
+        m = len(self._names)
+        d, g, c = np.empty((n, m)), np.empty((n, m, 3)), np.empty((n, m, 3))
+        size, centers, halves = self.kernel_data
+        for i in range(n):
+            distance_gradient_kernel(
+                flat[i], r.reshape(-1)[i], h.reshape(-1)[i], size, centers, halves, d[i], g[i], c[i]
+            )
+        lead = p.shape[:-1]
+        return d.reshape(*lead, m), g.reshape(*lead, m, 3), c.reshape(*lead, m, 3)
+
     def signed_distance(self, points: np.ndarray | tuple[float, ...]) -> np.ndarray:
         """Signed distance (m) from each point to the nearest obstacle, shape (...).
 
@@ -371,6 +428,93 @@ def near_surface_from_distances(
     return np.any(d[..., :2] < vertical_margin_m, axis=-1) | np.any(
         d[..., 2:] < lateral_margin_m, axis=-1
     )
+
+
+@numba.njit(cache=True)
+def distance_gradient_kernel(p, R, h, size, centers, halves, d, g, c):  # noqa: ANN001
+    """Clearance d (M), gradient g (M, 3) and nearest obstacle point c (M, 3) of a vertical
+    cylinder (R, h) centred at ``p`` to the six boundaries and every wall (see
+    :meth:`Room.distance_gradients`; the same values as :meth:`Room.distances`)."""
+    x, y, z = p[0], p[1], p[2]
+    X, Y, Z = size[0], size[1], size[2]
+    for j in range(6):
+        for a in range(3):
+            g[j, a] = 0.0
+            c[j, a] = p[a]
+    d[0], g[0, 2], c[0, 2] = z - h, 1.0, 0.0
+    d[1], g[1, 2], c[1, 2] = Z - z - h, -1.0, Z
+    d[2], g[2, 0], c[2, 0] = x - R, 1.0, 0.0
+    d[3], g[3, 0], c[3, 0] = X - x - R, -1.0, X
+    d[4], g[4, 1], c[4, 1] = y - R, 1.0, 0.0
+    d[5], g[5, 1], c[5, 1] = Y - y - R, -1.0, Y
+    for w in range(centers.shape[0]):
+        j = 6 + w
+        sx = 1.0 if x >= centers[w, 0] else -1.0
+        sy = 1.0 if y >= centers[w, 1] else -1.0
+        sz = 1.0 if z >= centers[w, 2] else -1.0
+        qx = abs(x - centers[w, 0]) - halves[w, 0]
+        qy = abs(y - centers[w, 1]) - halves[w, 1]
+        qz = abs(z - centers[w, 2]) - halves[w, 2]
+        for a in range(3):
+            c[j, a] = min(max(p[a], centers[w, a] - halves[w, a]), centers[w, a] + halves[w, a])
+        # horizontal part: signed distance to the rectangle, minus R
+        hx, hy = 0.0, 0.0
+        if qx > 0.0 or qy > 0.0:
+            ax, ay = max(qx, 0.0), max(qy, 0.0)
+            rr = np.sqrt(ax * ax + ay * ay)
+            horiz = rr - R
+            hx, hy = sx * ax / rr, sy * ay / rr
+        elif qx >= qy:
+            horiz = qx - R
+            hx = sx
+        else:
+            horiz = qy - R
+            hy = sy
+        vert = qz - h
+        if horiz > 0.0 or vert > 0.0:
+            A, V = max(horiz, 0.0), max(vert, 0.0)
+            rr = np.sqrt(A * A + V * V)
+            d[j] = rr
+            g[j, 0], g[j, 1], g[j, 2] = A * hx / rr, A * hy / rr, V * sz / rr
+        elif horiz >= vert:
+            d[j] = horiz
+            g[j, 0], g[j, 1], g[j, 2] = hx, hy, 0.0
+        else:
+            d[j] = vert
+            g[j, 0], g[j, 1], g[j, 2] = 0.0, 0.0, sz
+
+
+@numba.njit(cache=True)
+def oriented_extent_kernel(R, h, qw, qx, qy, qz):  # noqa: ANN001, ANN201
+    """(radius, half-height) of the vertical cylinder enclosing a cylinder (R, h) whose axis is
+    the body z axis of the unit quaternion q = [w, x, y, z] (see the module docstring)."""
+    ax = 2.0 * (qx * qz + qw * qy)
+    ay = 2.0 * (qy * qz - qw * qx)
+    az = 1.0 - 2.0 * (qx * qx + qy * qy)
+    n = np.sqrt(ax * ax + ay * ay + az * az)
+    sin_t = min(np.sqrt(ax * ax + ay * ay) / n, 1.0)
+    cos_t = abs(az) / n
+    best = h / np.sqrt(R * R + h * h)  # s maximising R√(1 − s²) + h s
+    if sin_t >= best:
+        radius = np.sqrt(R * R + h * h)
+    else:
+        radius = R * cos_t + h * sin_t
+    return radius, R * sin_t + h * cos_t
+
+
+def oriented_extent(
+    radius_m: float, half_height_m: float, quaternions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Radius and half-height (m) of the vertical cylinder that encloses a cylinder of
+    ``radius_m`` and ``half_height_m`` about the body z axis, for quaternions (..., 4)
+    [w, x, y, z]; each of shape (...)."""
+    q = np.asarray(quaternions, dtype=float)
+    if q.shape[-1:] != (4,):
+        raise ConfigError(f"quaternions must have shape (..., 4), got {q.shape}")
+    flat = q.reshape(-1, 4)
+    out = np.array([oriented_extent_kernel(radius_m, half_height_m, *row) for row in flat])
+    out = out.reshape(*q.shape[:-1], 2)
+    return out[..., 0], out[..., 1]
 
 
 DEFAULT_ROOM = Room.default()

@@ -43,8 +43,8 @@ def initial_state(scenario: Scenario, room: Room = DEFAULT_ROOM) -> np.ndarray:
     tilt = scenario.tilt
     p0 = tilt.initial_position_m or tilt.planner.waypoints_m[0]
     x0 = hover_state(np.asarray(p0, float))
-    s = tilt.safety
-    clearance = room.cylinder_clearance(x0[0:3], s.collision_radius_m, s.collision_half_height_m)
+    shape = tilt.safety.shape(tilt.vehicle.arm_length_m, tilt.vehicle.rotor_radius_m)
+    clearance = room.cylinder_clearance(x0[0:3], shape.radius_m, shape.half_height_m)
     if clearance.distance_m <= 0:
         raise ConfigError(
             f"tilt.initial_position_m {list(p0)} is in collision with {clearance.obstacle} "
@@ -83,7 +83,7 @@ def simulate_tilt(
             return None
         t = context.get_time()
         p = built.plant.GetOutputPort("state").Eval(built.plant.GetMyContextFromRoot(context))
-        collision = {"time": float(t), "obstacle": built.safety.obstacle_at(p[0:3])}
+        collision = {"time": float(t), "obstacle": built.safety.obstacle_at(p[0:3], p[6:10])}
         return f"collision at t = {t:.3f} s" if tilt.safety.stop_on_collision else None
 
     outcome = simulate(
@@ -172,6 +172,8 @@ def _run_into(
         "rotor_radius_m": tilt.vehicle.rotor_radius_m,
         "collision": facts["collision"],
         "failure": facts["failure"],
+        "vehicle_shape": tilt.safety.vehicle_shape,
+        "obstacle_constraints": bool(tilt.nmpc.obstacles.enabled and not tilt.open_loop),
         # A wall-clock time limit makes fallbacks depend on machine load.
         "reproducible": tilt.nmpc.time_limit_s == 0,
     }
@@ -183,6 +185,7 @@ def _run_into(
         controller_step_s=facts["controller_step_s"],
         wall_time_s=facts["wall_time_s"],
         failure=facts["failure"],
+        vehicle_shape=tilt.safety.vehicle_shape,
     )
     metrics["interrupted"] = facts["interrupted"]
     files = [out_dir / "log.npz", out_dir / "timing.npz", out_dir / "metrics.json"]

@@ -122,6 +122,34 @@ def condense(
 
 
 @numba.njit(cache=True)
+def obstacle_qp_rows(Gt, S, normal, lower, active, C, lo, hi, offset):  # noqa: ANN001
+    """Rows ``offset``.. of (C, lo, hi): n_kj · x_{k+1}[0:3] ≥ lower_kj in δU, stage-major.
+
+    x_{k+1} = s_{k+1} + Σ_j G_kj δu_j, so the row is Σ_a n_a G_kj[a, :] and its bound
+    lower − n · s_{k+1}; an inactive row is zero with bounds (−∞, ∞).
+    """
+    N, K = normal.shape[0], normal.shape[1]
+    for k in range(N):
+        for r in range(K):
+            row = offset + K * k + r
+            hi[row] = np.inf
+            if not active[k, r]:
+                C[row, :] = 0.0
+                lo[row] = -np.inf
+                continue
+            for j in range(N):
+                for b in range(NU):
+                    acc = 0.0
+                    for a in range(3):
+                        acc += normal[k, r, a] * Gt[k, j, b, a]
+                    C[row, NU * j + b] = acc
+            acc = 0.0
+            for a in range(3):
+                acc += normal[k, r, a] * S[k + 1, a]
+            lo[row] = lower[k, r] - acc
+
+
+@numba.njit(cache=True)
 def qp_is_finite(H, g, C, lo, hi):  # noqa: ANN001, ANN201
     """True when H, g, C are finite and no bound is NaN (±inf bounds are allowed)."""
     n = H.shape[0]

@@ -19,6 +19,43 @@ INPUT_TARGETS = ("zero", "hover")
 
 
 @dataclasses.dataclass
+class ObstacleConfig:
+    """Obstacle rows of the OCP: the vehicle shape kept ``margin_m`` clear of the room.
+
+    At every predicted stage k = 1..N the clearance d_j of the scenario's vehicle shape to each
+    of the ``nearest`` obstacles nearest to the predicted position p̄_k (walls, window wall and
+    the window's edges, floor, ceiling, outer walls of :mod:`tiltquad_drake.tilt.room`) is
+    linearised about p̄_k: d_j(p̄_k) + ∇d_j(p̄_k)·(p_k − p̄_k) + s_kj ≥ ``margin_m``, s_kj ≥ 0,
+    with ``slack_weight`` · Σ s_kj added to the cost (an exact L1 penalty: the slack is zero
+    whenever the hard rows are feasible with multipliers below the weight). Rows whose clearance
+    at p̄_k exceeds ``activation_distance_m`` are inactive (always satisfied), so the problem
+    size is fixed: ``nearest`` rows per stage.
+    """
+
+    enabled: bool = False
+    margin_m: float = 0.03
+    nearest: int = 4
+    activation_distance_m: float = 1.0
+    slack_weight: float = 1.0e5
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> Self:
+        if not isinstance(self.enabled, bool):
+            raise ConfigError(f"obstacles.enabled must be true or false, got {self.enabled!r}")
+        require_nonnegative("obstacles.margin_m", self.margin_m)
+        bad = isinstance(self.nearest, bool) or not isinstance(self.nearest, int)
+        if bad or not 1 <= self.nearest <= 14:
+            raise ConfigError(
+                f"obstacles.nearest must be an integer in [1, 14], got {self.nearest!r}"
+            )
+        require_positive("obstacles.activation_distance_m", self.activation_distance_m)
+        require_positive("obstacles.slack_weight", self.slack_weight)
+        return self
+
+
+@dataclasses.dataclass
 class NmpcConfig:
     """NMPC weights, horizon, bounds and solver choice.
 
@@ -54,6 +91,8 @@ class NmpcConfig:
     rti_qp_solver: str = "condensed"
     # λ (1/s) of the quaternion-norm stabilisation term in the prediction model.
     quaternion_stabilization: float = 1.0
+    # Obstacle rows (off by default: the report's controller knows only the room's box).
+    obstacles: ObstacleConfig = dataclasses.field(default_factory=ObstacleConfig)
 
     def __post_init__(self) -> None:
         self.validate()
@@ -85,6 +124,7 @@ class NmpcConfig:
             raise ConfigError(f"max_iterations must be an integer >= 0, got {self.max_iterations}")
         require_nonnegative("time_limit_s", self.time_limit_s)
         require_nonnegative("quaternion_stabilization", self.quaternion_stabilization)
+        self.obstacles.validate()
         return self
 
     def quadratic_weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -4,6 +4,11 @@ Decision variables: z = [u_0..u_{N−1}, x_1..x_N] in scaled units z̃ = z / s (
 :func:`variable_scaling`); x_0 is a parameter. Each step only updates numbers in place: x_0
 (read by the defect callback), the linear and constant terms of the two quadratic costs
 (``UpdateCoefficients``), and the warm start (``Solve(prog, guess, options)``).
+
+Obstacle rows (``config.obstacles``, :mod:`.ocp`): K·N slack variables s ≥ 0 (m, unscaled) after
+z, a linear cost slack_weight · Σ s, and one ``LinearConstraint`` n_kj · p_k + s_kj ≥ lower_kj on
+the positions and slacks, whose matrix and bounds are updated in place each step from the rows
+linearised about the warm start. Linear in the variables, so its gradients are exact.
 """
 
 from __future__ import annotations
@@ -21,8 +26,16 @@ from pydrake.solvers import (
 from tiltquad_drake.tilt.control.config import NmpcConfig
 from tiltquad_drake.tilt.control.interface import STATUS_FAILED, STATUS_SUCCESS, SolveResult
 from tiltquad_drake.tilt.control.model import NU, NX, rk4_step_jacobians
-from tiltquad_drake.tilt.control.ocp import OcpData, align_reference_quaternions
+from tiltquad_drake.tilt.control.ocp import (
+    OcpData,
+    align_reference_quaternions,
+    fill_obstacle_rows,
+    obstacle_residuals,
+    set_row_status,
+)
 from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
+from tiltquad_drake.tilt.safety_config import VehicleShape
 
 # SNOPT (7.4 in Drake). Optimality 1e-5 (default 2e-6): 5–9 function evaluations per solve,
 # and the first input within 0.1 N / 2e-3 N·m of a 1e-9 solve (p95 0.06 N) open loop; 1e-4 saves
@@ -142,10 +155,17 @@ class NlpSolver:
     at the solution), which SQP and interior-point methods handle badly.
     """
 
-    def __init__(self, config: NmpcConfig, params: TiltQuadParams) -> None:
+    def __init__(
+        self,
+        config: NmpcConfig,
+        params: TiltQuadParams,
+        *,
+        shape: VehicleShape | None = None,
+        room: Room = DEFAULT_ROOM,
+    ) -> None:
         if config.solver not in ("snopt", "ipopt"):
             raise ValueError(f"NlpSolver handles 'snopt' or 'ipopt', got {config.solver!r}")
-        self._data = data = OcpData.from_config(config, params)
+        self._data = data = OcpData.from_config(config, params, shape=shape, room=room)
         self._name = config.solver
         self._max_iterations = config.max_iterations
         self._time_limit_s = config.time_limit_s
@@ -178,6 +198,20 @@ class NlpSolver:
         sp = self._sx[position]
         lo, hi = np.tile(data.position_lower_m, N) / sp, np.tile(data.position_upper_m, N) / sp
         self._position_bounds = prog.AddBoundingBoxConstraint(lo, hi, x[position]).evaluator()
+        self._position_scale = sp
+        self._rows = None
+        if data.obstacles is not None:
+            ns = N * data.obstacles.count
+            slack = self._slack = prog.NewContinuousVariables(ns, "obstacle_slack")
+            self._obstacle_A = np.zeros((ns, 3 * N + ns))
+            self._obstacle_A[:, 3 * N :] = np.eye(ns)
+            inf = np.full(ns, np.inf)
+            self._obstacle_rows = prog.AddLinearConstraint(
+                self._obstacle_A, -inf, inf, np.concatenate([x[position], slack])
+            ).evaluator()
+            prog.AddBoundingBoxConstraint(0.0, np.inf, slack)
+            prog.AddLinearCost(np.full(ns, data.obstacles.slack_weight), 0.0, slack)
+            self._rows = data.obstacles.empty_rows(N)
         assert list(prog.FindDecisionVariableIndices(z)) == list(range(z.size))
         self._solver, self._options = self._make_solver()
         # Load the compiled kernels now, not inside the first timed solve (~0.4 s from cache).
@@ -254,11 +288,30 @@ class NlpSolver:
         self._defects.x0[:] = x0
         self._update_costs(align_reference_quaternions(references, x0[6:10]), previous_input)
         guess = np.concatenate([warm_inputs.ravel(), warm_states[1:].ravel()]) / self._scale
+        if self._rows is not None:
+            guess = np.concatenate([guess, self._update_obstacle_rows(warm_states[1:])])
         return self._result(self._solver.Solve(self._prog, guess, self._options), x0)
+
+    def _update_obstacle_rows(self, predicted: np.ndarray) -> np.ndarray:
+        """Linearise the rows about the predicted states (N, 13), update the constraint in
+        place, and return the slacks that make the predicted positions feasible (the guess)."""
+        data, rows = self._data, self._rows
+        fill_obstacle_rows(data.obstacles, predicted, rows)
+        N, K = rows.lower.shape
+        A = self._obstacle_A
+        A[:, : 3 * N] = 0.0
+        sp = self._position_scale.reshape(N, 3)
+        for k in range(N):
+            block = rows.normal[k] * sp[k] * rows.active[k, :, None]
+            A[K * k : K * (k + 1), 3 * k : 3 * k + 3] = block
+        lower = rows.lower.ravel()
+        self._obstacle_rows.UpdateCoefficients(A, lower, np.full(lower.size, np.inf))
+        residual = obstacle_residuals(rows, predicted[:, 0:3])
+        return np.maximum(-residual, 0.0).ravel()
 
     def _result(self, result: MathematicalProgramResult, x0: np.ndarray) -> SolveResult:
         N = self._data.horizon
-        z = result.get_x_val() * self._scale
+        z = result.get_x_val()[: self._scale.size] * self._scale
         inputs = z[: N * NU].reshape(N, NU)
         states = np.vstack([x0, z[N * NU :].reshape(N, NX)])
         cost = float(result.get_optimal_cost())
@@ -266,7 +319,13 @@ class NlpSolver:
         if self._name == "snopt" and result.get_solver_details().info in _SNOPT_INFEASIBLE:
             success = False
         status = STATUS_SUCCESS if success else STATUS_FAILED
-        return SolveResult(success, status, inputs, states, cost, self._defects.evaluations)
+        obstacles = None
+        if self._rows is not None:
+            slack = result.GetSolution(self._slack).reshape(self._rows.lower.shape)
+            obstacles = set_row_status(self._rows, states[1:, 0:3], slack).copy()
+        return SolveResult(
+            success, status, inputs, states, cost, self._defects.evaluations, obstacles
+        )
 
     def _failed(self, inputs: np.ndarray, states: np.ndarray, x0: np.ndarray) -> SolveResult:
         """A failure carrying the warm start as its (unused) plan."""

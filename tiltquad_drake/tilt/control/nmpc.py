@@ -11,10 +11,19 @@ from pydrake.systems.framework import Context, DiscreteValues, EventStatus, Leaf
 from tiltquad_drake.core.solve_guard import Attempt, Outcome, all_finite, guarded_solve
 from tiltquad_drake.tilt.control.config import NmpcConfig
 from tiltquad_drake.tilt.control.factory import make_solver
-from tiltquad_drake.tilt.control.interface import STATUS_SUCCESS, OcpSolver, SolveResult
+from tiltquad_drake.tilt.control.interface import (
+    ROW_BINDING,
+    ROW_ENTERED,
+    SLACK_TOL_M,
+    STATUS_SUCCESS,
+    OcpSolver,
+    SolveResult,
+)
 from tiltquad_drake.tilt.control.model import NU, NX
 from tiltquad_drake.tilt.control.ocp import OcpData, initial_plan, shift_plan
 from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
+from tiltquad_drake.tilt.safety_config import VehicleShape
 
 # Layout of the ``counters`` discrete-state group.
 _STEPS, _SOLVES, _FAILURES, _CONSECUTIVE, _PLAN_VALID, _UPDATE_TIME = range(6)
@@ -40,11 +49,21 @@ class TiltQuadNmpc(LeafSystem):
         output_ports:
         - wrench
         - solver_stats
+        - predicted_positions
+        - obstacle_constraints
+        - obstacle_stats
 
     - ``state`` (13): measured x = [p (m), v (m/s), q = [w, x, y, z] (unit), ω (rad/s)].
     - ``reference_horizon`` (13·N): references r_1..r_N at t + Ts .. t + N·Ts, stacked, as x.
     - ``wrench`` (6): body force (N) and torque (N·m) to apply, held between updates.
     - ``solver_stats`` (4): [solve wall time (s), status code, cost (1), iterations (count)].
+    - ``predicted_positions`` (3·(N+1)): p_0..p_N (world, m) of the last successful plan.
+    - ``obstacle_constraints`` (4·N·K): per obstacle row, stage-major (k = 1..N, then the K
+      rows of ``config.obstacles.nearest``), [point of the obstacle nearest the predicted
+      position (world, m, 3), status (``interface.ROW_*``: 0 inactive, 1 entered, 2 binding,
+      3 slack > 0)] of the last successful plan; zeros without obstacle rows.
+    - ``obstacle_stats`` (3): [largest slack of the last plan (m), rows entered (count), rows
+      binding or slack (count)].
 
     The wrench is u_0 of the last plan (zero-order hold), the hover wrench before the first
     update. Status codes (``interface.STATUS_*``): 0 success, 1 failed, 2 time limit, 3
@@ -80,12 +99,16 @@ class TiltQuadNmpc(LeafSystem):
         *,
         solver: OcpSolver | None = None,
         fail_on_steps: Iterable[int] | None = None,
+        shape: VehicleShape | None = None,
+        room: Room = DEFAULT_ROOM,
     ) -> None:
         super().__init__()
         config.validate()
         params.validate()
-        self._data = OcpData.from_config(config, params)
-        self._solver = solver if solver is not None else make_solver(config, params)
+        self._data = OcpData.from_config(config, params, shape=shape, room=room)
+        if solver is None:
+            solver = make_solver(config, params, shape=shape, room=room)
+        self._solver = solver
         self._time_limit_s = config.time_limit_s
         self._fail_on_steps = frozenset(int(k) for k in (fail_on_steps or ()))
         self._hover = params.hover_wrench()
@@ -98,9 +121,17 @@ class TiltQuadNmpc(LeafSystem):
         self._plan_x = self.DeclareDiscreteState(np.zeros((N + 1) * NX))
         self._stats = self.DeclareDiscreteState(np.array([0.0, STATUS_SUCCESS, 0.0, 0.0]))
         self._counters = self.DeclareDiscreteState(np.zeros(6))
+        K = self._rows_per_stage = config.obstacles.nearest
+        self._predicted = self.DeclareDiscreteState(np.zeros(3 * (N + 1)))
+        self._obstacle_rows = self.DeclareDiscreteState(np.zeros(4 * N * K))
+        self._obstacle_stats = self.DeclareDiscreteState(np.zeros(3))
+        self._slack_steps = self.DeclareDiscreteState(np.zeros(1))
         self.DeclarePeriodicDiscreteUpdateEvent(config.sample_period_s, 0.0, self._update)
         self.DeclareStateOutputPort("wrench", self._input)
         self.DeclareStateOutputPort("solver_stats", self._stats)
+        self.DeclareStateOutputPort("predicted_positions", self._predicted)
+        self.DeclareStateOutputPort("obstacle_constraints", self._obstacle_rows)
+        self.DeclareStateOutputPort("obstacle_stats", self._obstacle_stats)
 
     # -- reading the state ----------------------------------------------------------------
 
@@ -122,6 +153,10 @@ class TiltQuadNmpc(LeafSystem):
     def consecutive_fallbacks(self, context: Context) -> int:
         """Fallbacks since the last successful solve."""
         return int(self._counter(context, _CONSECUTIVE))
+
+    def slack_step_count(self, context: Context) -> int:
+        """Accepted solves whose plan has an obstacle slack above ``SLACK_TOL_M``."""
+        return int(context.get_discrete_state(self._slack_steps).GetAtIndex(0))
 
     def last_update_time_s(self, context: Context) -> float:
         """Wall time (s) of the last whole update: input reads, solve, bookkeeping."""
@@ -207,6 +242,18 @@ class TiltQuadNmpc(LeafSystem):
         state.get_mutable_vector(self._stats).SetFromVector(stats)
         counters[_CONSECUTIVE] = 0
         counters[_PLAN_VALID] = 1
+        state.get_mutable_vector(self._predicted).SetFromVector(result.states[:, 0:3].ravel())
+        rows = result.obstacles
+        if rows is not None:
+            table = np.concatenate([rows.nearest, rows.status[..., None]], axis=-1)
+            state.get_mutable_vector(self._obstacle_rows).SetFromVector(table.ravel())
+            slack = rows.max_slack_m
+            entered = int(np.sum(rows.status >= ROW_ENTERED))
+            binding = int(np.sum(rows.status >= ROW_BINDING))
+            state.get_mutable_vector(self._obstacle_stats).SetFromVector([slack, entered, binding])
+            if slack > SLACK_TOL_M:
+                steps = state.get_mutable_vector(self._slack_steps)
+                steps.SetAtIndex(0, steps.GetAtIndex(0) + 1)
 
     def _fall_back(
         self,

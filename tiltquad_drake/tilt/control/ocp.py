@@ -4,17 +4,154 @@ Shared by every back end so that SNOPT, IPOPT and the RTI scheme solve the same 
 Decision variables (multiple shooting): inputs u_0..u_{N−1} (6 each) and states x_1..x_N
 (13 each); x_0 is the measured state. Dynamics: x_{k+1} = RK4(x_k, u_k, Ts), one step per
 interval. Position bounds apply to x_1..x_N.
+
+Obstacle rows (``NmpcConfig.obstacles``, :class:`ObstacleData`): at every stage k = 1..N, for
+the K obstacles of the room nearest to the predicted position p̄_k (the warm start, i.e. the last
+plan shifted one step), the clearance d_j of the vehicle shape is linearised about p̄_k:
+
+    n_kj · p_k + s_kj ≥ n_kj · p̄_k − d_j(p̄_k) + margin,   s_kj ≥ 0,   n_kj = ∇d_j(p̄_k)
+
+with slack_weight · Σ s_kj in the cost. n_kj is the unit normal of the obstacle inflated by the
+shape at its point nearest p̄_k, so each row is a supporting half-space of the inflated (convex)
+obstacle: it never admits a point inside it, and on a face it is exact. The shape's size enters
+at the attitude of p̄_k (:func:`~tiltquad_drake.tilt.room.oriented_extent`); within a solve it
+is fixed. Rows farther than the activation distance, and a row whose normal repeats a nearer
+row's at the same stage (the window wall's pieces share a plane), are inactive: lower = −∞.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
+import numba
 import numpy as np
 
 from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.control.interface import (
+    ROW_BINDING,
+    ROW_ENTERED,
+    ROW_INACTIVE,
+    ROW_SLACK,
+    SLACK_TOL_M,
+    ObstacleRows,
+)
 from tiltquad_drake.tilt.control.model import NU, NX, PredictionModel
 from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.room import (
+    DEFAULT_ROOM,
+    DRONE_HALF_HEIGHT_M,
+    DRONE_RADIUS_M,
+    Room,
+    distance_gradient_kernel,
+    oriented_extent_kernel,
+)
+from tiltquad_drake.tilt.safety_config import VehicleShape
+
+BINDING_TOL_M = 1e-6
+"""A row whose residual at the plan is below this (m) is reported as binding."""
+
+REFERENCE_SHAPE = VehicleShape("reference", DRONE_RADIUS_M, DRONE_HALF_HEIGHT_M, False)
+
+
+@dataclasses.dataclass(frozen=True)
+class ObstacleData:
+    """The obstacle rows' numbers: the room's geometry, the shape, K, margin, weight."""
+
+    count: int
+    margin_m: float
+    activation_m: float
+    slack_weight: float
+    shape: VehicleShape
+    room_size: np.ndarray
+    centers: np.ndarray
+    halves: np.ndarray
+    names: tuple[str, ...]
+
+    @classmethod
+    def build(cls, config: NmpcConfig, shape: VehicleShape, room: Room) -> ObstacleData:
+        o = config.obstacles
+        size, centers, halves = room.kernel_data
+        return cls(
+            o.nearest,
+            o.margin_m,
+            o.activation_distance_m,
+            o.slack_weight,
+            shape,
+            size,
+            centers,
+            halves,
+            room.obstacle_names,
+        )
+
+    def empty_rows(self, horizon: int) -> ObstacleRows:
+        """Row storage for ``horizon`` stages, filled by :func:`fill_obstacle_rows`."""
+        return ObstacleRows.empty(horizon, self.count)
+
+
+@numba.njit(cache=True)
+def _fill_rows(P, Qs, R, h, oriented, size, centers, halves, K, margin, activation,
+               normal, lower, active, index, distance, nearest):  # fmt: skip  # noqa: ANN001
+    M = 6 + centers.shape[0]
+    d = np.empty(M)
+    g = np.empty((M, 3))
+    c = np.empty((M, 3))
+    used = np.zeros(M, dtype=np.bool_)
+    for k in range(P.shape[0]):
+        r, hh = R, h
+        if oriented:
+            r, hh = oriented_extent_kernel(R, h, Qs[k, 0], Qs[k, 1], Qs[k, 2], Qs[k, 3])
+        distance_gradient_kernel(P[k], r, hh, size, centers, halves, d, g, c)
+        used[:] = False
+        for j in range(K):
+            best, best_d = -1, np.inf
+            for m in range(M):
+                if not used[m] and d[m] < best_d:
+                    best, best_d = m, d[m]
+            used[best] = True
+            index[k, j] = best
+            distance[k, j] = best_d
+            dot = 0.0
+            for a in range(3):
+                normal[k, j, a] = g[best, a]
+                nearest[k, j, a] = c[best, a]
+                dot += g[best, a] * P[k, a]
+            on = best_d <= activation
+            for i in range(j):  # a nearer row with the same normal makes this one redundant
+                if active[k, i]:
+                    cos = 0.0
+                    for a in range(3):
+                        cos += normal[k, i, a] * g[best, a]
+                    if cos > 1.0 - 1e-9:
+                        on = False
+            active[k, j] = on
+            lower[k, j] = dot - best_d + margin if on else -np.inf
+
+
+def fill_obstacle_rows(data: ObstacleData, states: np.ndarray, rows: ObstacleRows) -> ObstacleRows:
+    """Linearise the obstacle rows about the predicted states x̄_1..x̄_N (N, 13), in place."""
+    X = np.ascontiguousarray(states, dtype=float)
+    s = data.shape
+    _fill_rows(X[:, 0:3].copy(), X[:, 6:10].copy(), s.radius_m, s.half_height_m, s.oriented,
+               data.room_size, data.centers, data.halves, data.count, data.margin_m,
+               data.activation_m, rows.normal, rows.lower, rows.active, rows.obstacle,
+               rows.distance, rows.nearest)  # fmt: skip
+    return rows
+
+
+def obstacle_residuals(rows: ObstacleRows, positions: np.ndarray) -> np.ndarray:
+    """n · p_k − lower per row (N, K) for the plan's positions p_1..p_N (N, 3); +∞ inactive."""
+    res = np.einsum("kja,ka->kj", rows.normal, np.asarray(positions, float)) - rows.lower
+    return np.where(rows.active, res, np.inf)
+
+
+def set_row_status(rows: ObstacleRows, positions: np.ndarray, slack: np.ndarray) -> ObstacleRows:
+    """Record the plan's slacks (N, K; clipped at 0) and each row's ``ROW_*`` status."""
+    rows.slack[:] = np.where(rows.active, np.maximum(slack, 0.0), 0.0)
+    res = obstacle_residuals(rows, positions)
+    status = np.where(rows.active, ROW_ENTERED, ROW_INACTIVE)
+    status = np.where(rows.active & (res <= BINDING_TOL_M), ROW_BINDING, status)
+    rows.status[:] = np.where(rows.slack > SLACK_TOL_M, ROW_SLACK, status)
+    return rows
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,10 +167,23 @@ class OcpData:
     input_target: np.ndarray  # u_target (6)
     position_lower_m: np.ndarray
     position_upper_m: np.ndarray
+    obstacles: ObstacleData | None = None
 
     @classmethod
-    def from_config(cls, config: NmpcConfig, params: TiltQuadParams) -> OcpData:
+    def from_config(
+        cls,
+        config: NmpcConfig,
+        params: TiltQuadParams,
+        *,
+        shape: VehicleShape | None = None,
+        room: Room = DEFAULT_ROOM,
+    ) -> OcpData:
+        """The OCP of ``config``; ``shape`` (default: the reference cylinder) and ``room`` are
+        what the obstacle rows keep apart when ``config.obstacles.enabled``."""
         Q, R, Rd = config.quadratic_weights()
+        obstacles = None
+        if config.obstacles.enabled:
+            obstacles = ObstacleData.build(config, shape or REFERENCE_SHAPE, room)
         target = params.hover_wrench() if config.input_target == "hover" else np.zeros(NU)
         return cls(
             horizon=config.horizon,
@@ -45,6 +195,7 @@ class OcpData:
             input_target=target,
             position_lower_m=np.asarray(config.position_lower_m, float),
             position_upper_m=np.asarray(config.position_upper_m, float),
+            obstacles=obstacles,
         )
 
 

@@ -27,6 +27,16 @@ Decisions:
   NLP back ends). The time limit and exceptions are the controller's to handle
   (:class:`~.nmpc.TiltQuadNmpc`): a wrong argument shape raises ``ValueError``.
 
+- **Obstacle rows** (``config.obstacles``, :mod:`.ocp`): K rows per stage after the 3N
+  position rows, linearised about the warm-start states. The dense solver first solves them as
+  hard rows; if that is certified and every obstacle multiplier is below the slack weight (in
+  the QP's units, half the OCP's), the solution is also the solution of the L1-penalised QP
+  (exact penalty) and its slacks are zero. Otherwise (hard rows infeasible, a larger multiplier,
+  or no certificate) the soft program, with one slack variable per obstacle row (fixed size),
+  solves the L1-penalised QP: path 'soft'. It is solved by Clarabel (by OSQP only with
+  ``rti_qp_solver: osqp``): the slack weight, 10⁵ times the other cost terms' scale, leaves
+  OSQP's ADMM at its 4000-iteration limit on N = 20 (measured), an interior point converges.
+
 No BLAS: condensing and the dense solve are plain numba loops, so no thread pool needs pinning.
 """
 
@@ -39,19 +49,27 @@ from tiltquad_drake.tilt.control import condensed_qp as cq
 from tiltquad_drake.tilt.control.config import NmpcConfig
 from tiltquad_drake.tilt.control.interface import STATUS_FAILED, STATUS_SUCCESS, SolveResult
 from tiltquad_drake.tilt.control.model import NU, NX, rk4_step_jacobians
-from tiltquad_drake.tilt.control.ocp import OcpData, align_reference_quaternions
+from tiltquad_drake.tilt.control.ocp import (
+    OcpData,
+    align_reference_quaternions,
+    fill_obstacle_rows,
+    set_row_status,
+)
 from tiltquad_drake.tilt.dynamics import hover_state
 from tiltquad_drake.tilt.params import TiltQuadParams
+from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
+from tiltquad_drake.tilt.safety_config import VehicleShape
 
 # Keys of RtiSolver.path_counts: which QP path produced each step.
-PATHS = ("shortcut", "active_set", "qp", "fallback", "failed")
+PATHS = ("shortcut", "active_set", "qp", "soft", "fallback", "failed")
 
 
 class RtiSolver:
     """One RTI step per :meth:`solve` (implements :class:`~.interface.OcpSolver`).
 
     ``qp_tolerance``: OSQP's eps_abs/eps_rel. ``max_active_set_iterations``: working-set changes
-    the dense solver may try before falling back to the QP program. After each call,
+    the dense solver may try before falling back to the QP program (default 8, and 2 more per
+    stage beyond N = 5: with obstacle rows every stage may add one). After each call,
     ``last_path`` names the path taken (one of :data:`PATHS`; 'failed' also for a call that
     raised) and ``path_counts`` counts them.
     """
@@ -62,14 +80,21 @@ class RtiSolver:
         params: TiltQuadParams,
         *,
         qp_tolerance: float = 1e-6,
-        max_active_set_iterations: int = 8,
+        max_active_set_iterations: int | None = None,
+        shape: VehicleShape | None = None,
+        room: Room = DEFAULT_ROOM,
     ) -> None:
         self._config = config
-        self._data = data = OcpData.from_config(config, params)
+        self._data = data = OcpData.from_config(config, params, shape=shape, room=room)
         self._backend = config.rti_qp_solver
-        self._max_active_set_iterations = int(max_active_set_iterations)
         N = data.horizon
-        nv, nc = NU * N, 3 * N
+        if max_active_set_iterations is None:  # 8, and 2 more per stage beyond 5
+            max_active_set_iterations = 8 + 2 * max(0, N - 5)
+        self._max_active_set_iterations = int(max_active_set_iterations)
+        obstacles = data.obstacles
+        ns = N * obstacles.count if obstacles is not None else 0
+        nv, nc = NU * N, 3 * N + ns
+        self._np, self._ns = 3 * N, ns
         self._weights = tuple(
             np.ascontiguousarray(a, dtype=float)
             for a in (
@@ -94,13 +119,29 @@ class RtiSolver:
         self._side = np.zeros(nc, dtype=np.int64)
         # Only the N·6 input increments are variables and the position bounds 3N rows: the
         # condensed form is about twice as fast through OSQP as the sparse one.
-        if self._backend == "clarabel":
-            self._program = QpProgram(nv, [(nc, nv)], solver="clarabel")
-        else:
-            tolerances = {"eps_abs": qp_tolerance, "eps_rel": qp_tolerance}
-            self._program = QpProgram(nv, [(nc, nv)], solver="osqp", settings=tolerances)
+        solver = "clarabel" if self._backend == "clarabel" else "osqp"
+        settings = None
+        if solver == "osqp":
+            settings = {"eps_abs": qp_tolerance, "eps_rel": qp_tolerance}
+        self._program = QpProgram(nv, [(nc, nv)], solver=solver, settings=settings)
         # δU = 0 is the warm-start plan: the previous solution shifted by one step.
         self._zero_guess = np.zeros(nv)
+        self._rows = None
+        if obstacles is not None:
+            npos = 3 * N
+            self._rows = obstacles.empty_rows(N)
+            self._soft_weight = 0.5 * obstacles.slack_weight  # the QP's cost is the OCP's / 2
+            self._soft = QpProgram(
+                nv + ns, [(npos, nv), (ns, nv + ns)], nonnegative=ns,
+                solver="osqp" if self._backend == "osqp" else "clarabel",
+                settings=settings if self._backend == "osqp" else None,
+            )  # fmt: skip
+            self._soft_H = np.zeros((nv + ns, nv + ns))
+            self._soft_g = np.zeros(nv + ns)
+            self._soft_g[nv:] = self._soft_weight
+            self._soft_A = np.zeros((ns, nv + ns))
+            self._soft_A[:, nv:] = np.eye(ns)
+            self._soft_guess = np.zeros(nv + ns)
         self.path_counts = dict.fromkeys(PATHS, 0)
         self._warm_up(params)
         self.path_counts = dict.fromkeys(PATHS, 0)  # the warm-up's calls do not count
@@ -117,6 +158,11 @@ class RtiSolver:
             refs = np.tile(x0, (N, 1))
             refs[:, 2] -= 0.5  # below the floor for the second pass: the bound becomes active
             self.solve(x0, refs, u, np.tile(u, (N, 1)), np.tile(x0, (N + 1, 1)))
+        if self._rows is not None:  # an obstacle row binding, and the soft program once
+            x0 = hover_state(np.array([1.0, 1.0, 1.0]))
+            refs = np.tile(hover_state(np.array([0.5, 1.0, 1.0])), (N, 1))
+            self.solve(x0, refs, u, np.tile(u, (N, 1)), np.tile(x0, (N + 1, 1)))
+            self._solve_soft()
 
     @property
     def data(self) -> OcpData:
@@ -172,14 +218,32 @@ class RtiSolver:
             )
             cq.condense(x0, xlin, ulin, xnext, A, B, refs, u_prev, q, r, rd, ut, p_lo, p_hi,
                         S, Gt, H, g, C, lo, hi)  # fmt: skip
+            rows = self._rows
+            if rows is not None:
+                if not np.all(np.isfinite(warm_states)):
+                    return self._failure(warm_inputs, warm_states)
+                fill_obstacle_rows(data.obstacles, warm_states[1:], rows)
+                cq.obstacle_qp_rows(
+                    Gt, S, rows.normal, rows.lower, rows.active, C, lo, hi, self._np
+                )
+            slack = None
             if self._backend == "condensed":
                 code, iterations = cq.solve_dense_qp(
                     H, g, C, lo, hi, self._max_active_set_iterations, du, self._mu, self._side
                 )
                 if code == cq.NOT_FINITE:
                     return self._failure(warm_inputs, warm_states)
-                if code >= 0:
+                exact = code >= 0 and (
+                    rows is None or not self._mu[self._np :].max() > self._soft_weight
+                )
+                if exact:
                     path = "shortcut" if code == cq.SHORTCUT else "active_set"
+                elif rows is not None:
+                    solution = self._solve_soft()
+                    if not solution.success:
+                        return self._failure(warm_inputs, warm_states)
+                    (du, slack), iterations = self._split_soft(solution.z), solution.iterations
+                    path = "soft"
                 else:
                     solution = self._program.solve(H, g, [(C, lo, hi)], self._zero_guess)
                     if not solution.success:
@@ -189,20 +253,50 @@ class RtiSolver:
             else:
                 if not cq.qp_is_finite(H, g, C, lo, hi):
                     return self._failure(warm_inputs, warm_states)
-                solution = self._program.solve(H, g, [(C, lo, hi)], self._zero_guess)
-                if not solution.success:
-                    return self._failure(warm_inputs, warm_states)
-                du, iterations = solution.z, solution.iterations
+                if rows is not None:
+                    solution = self._solve_soft()
+                    if not solution.success:
+                        return self._failure(warm_inputs, warm_states)
+                    (du, slack), iterations = self._split_soft(solution.z), solution.iterations
+                else:
+                    solution = self._program.solve(H, g, [(C, lo, hi)], self._zero_guess)
+                    if not solution.success:
+                        return self._failure(warm_inputs, warm_states)
+                    du, iterations = solution.z, solution.iterations
                 path = "qp"
             inputs = np.empty((N, NU))
             states = np.empty((N + 1, NX))
             cost = cq.expand_plan(S, Gt, ulin, du, refs, u_prev, q, r, rd, ut, inputs, states)
             if not np.isfinite(cost):
                 return self._failure(warm_inputs, warm_states)
+            obstacles = None
+            if rows is not None:
+                slack = np.zeros(rows.lower.shape) if slack is None else slack
+                obstacles = set_row_status(rows, states[1:, 0:3], slack).copy()
+                cost += data.obstacles.slack_weight * float(obstacles.slack.sum())
             self.last_path = path
-            return SolveResult(True, STATUS_SUCCESS, inputs, states, cost, iterations)
+            return SolveResult(True, STATUS_SUCCESS, inputs, states, cost, iterations, obstacles)
         finally:
             self.path_counts[self.last_path] += 1
+
+    def _solve_soft(self):  # noqa: ANN202 - QpSolution
+        """The L1-penalised QP: variables [δU, s], rows C_pos δU within the position bounds and
+        C_obs δU + s ≥ lo_obs, s ≥ 0, cost ½ δUᵀ H δU + gᵀ δU + w Σ s (w the soft weight)."""
+        nv, npos = NU * self._data.horizon, self._np
+        self._soft_H[:nv, :nv] = self._H
+        self._soft_g[:nv] = self._g
+        self._soft_A[:, :nv] = self._C[npos:]
+        lo_obs = self._lo[npos:]
+        rows = [
+            (self._C[:npos], self._lo[:npos], self._hi[:npos]),
+            (self._soft_A, lo_obs, self._hi[npos:]),
+        ]
+        return self._soft.solve(self._soft_H, self._soft_g, rows, self._soft_guess)
+
+    def _split_soft(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """δU and the slacks (N, K) of a soft-program solution."""
+        nv = NU * self._data.horizon
+        return z[:nv].copy(), z[nv:].reshape(self._rows.lower.shape).copy()
 
     def _failure(self, warm_inputs: np.ndarray, warm_states: np.ndarray) -> SolveResult:
         """A failed result carrying the warm start (the controller decides what to apply)."""

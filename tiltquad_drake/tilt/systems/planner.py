@@ -103,6 +103,10 @@ class PlannerParams:
     horizon: int = 5
     drone_radius_m: float = DRONE_RADIUS_M
     drone_half_height_m: float = DRONE_HALF_HEIGHT_M
+    # Opt-in: the scenario flies into obstacles on purpose, to show the collision
+    # (diagrams/tilt_seed_path.yaml). False: a waypoint at which the collision cylinder touches
+    # an obstacle (inside a wall or its inflation) is an error (TiltScenario.validate).
+    fly_into_obstacles: bool = False
 
     def __post_init__(self) -> None:
         self.validate()
@@ -177,8 +181,11 @@ class PlannerParams:
         last = _require_int("filter_range_1based[1]", rng[1], first)
         if last > self.sample_count:
             raise ConfigError(
-                f"filter_range_1based {[first, last]} must lie in [1, {self.sample_count}] "
-                "(the number of reference samples)"
+                f"sample_period_s = {self.sample_period_s} s leaves {self.sample_count} "
+                f"reference samples over waypoint_times_s and hold_duration_s, fewer than the "
+                f"last smoothed sample filter_range_1based[1] = {last}: shorten "
+                "sample_period_s or set filter_range_1based to samples within [1, "
+                f"{self.sample_count}]"
             )
         require_positive("drone_radius_m", self.drone_radius_m)
         require_positive("drone_half_height_m", self.drone_half_height_m)
@@ -238,10 +245,19 @@ class WaypointPlanner(LeafSystem):
 
     The outputs depend on time only. :meth:`reference_at` gives the same values without a context.
     Construction warns (:class:`~tiltquad_drake.tilt.room.ClearanceWarning`) when the path passes
-    closer to an obstacle than the drone's radius.
+    closer to an obstacle than the drone's radius; ``obstacle_constraints`` (None: not said)
+    makes the warning say whether the NMPC keeps clear by its obstacle rows (``obstacle_margin_m``)
+    or not.
     """
 
-    def __init__(self, params: PlannerParams | None = None, room: Room | None = None) -> None:
+    def __init__(
+        self,
+        params: PlannerParams | None = None,
+        room: Room | None = None,
+        *,
+        obstacle_constraints: bool | None = None,
+        obstacle_margin_m: float = 0.03,
+    ) -> None:
         super().__init__()
         self._params = params = PlannerParams() if params is None else params
         self._room = room = DEFAULT_ROOM if room is None else room
@@ -291,12 +307,25 @@ class WaypointPlanner(LeafSystem):
         if close:
             listing = "; ".join(f"{n} {d:.3f} m at t = {t:.3f} s" for n, d, t in close)
             cyl = self._clearance.cylinder
+            if obstacle_constraints is None:
+                controller = ""
+            elif obstacle_constraints:
+                controller = (
+                    " The NMPC's obstacle constraints are on (margin "
+                    f"{100 * obstacle_margin_m:.0f} cm): it leaves the reference where needed."
+                )
+            else:
+                controller = (
+                    " The NMPC's obstacle constraints are off: tracked closely, the vehicle "
+                    "touches what the reference touches."
+                )
             warnings.warn(
                 ClearanceWarning(
                     f"WaypointPlanner: the reference path passes closer than the drone radius "
                     f"{params.drone_radius_m} m to: {listing}. Drone cylinder (r = "
                     f"{params.drone_radius_m} m, h = {params.drone_half_height_m} m) clearance "
                     f"{cyl.min_distance_m:.3f} m at t = {cyl.time_s:.3f} s ({cyl.obstacle})."
+                    f"{controller}"
                 ),
                 stacklevel=2,
             )

@@ -5,9 +5,16 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from tiltquad_drake.tilt.dynamics import POSITION, STATE_SIZE
-from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room, near_surface_from_distances
-from tiltquad_drake.tilt.safety_config import SafetyConfig
+from tiltquad_drake.tilt.dynamics import POSITION, QUATERNION, STATE_SIZE
+from tiltquad_drake.tilt.room import (
+    DEFAULT_ROOM,
+    DRONE_HALF_HEIGHT_M,
+    DRONE_RADIUS_M,
+    Room,
+    near_surface_from_distances,
+    oriented_extent_kernel,
+)
+from tiltquad_drake.tilt.safety_config import SafetyConfig, VehicleShape
 
 CLEARANCE = 0
 NEAR_SURFACE = 1
@@ -15,7 +22,7 @@ TIP_CLEARANCE = 2
 
 
 class SafetyMonitor(LeafSystem):
-    """Clearance of the collision cylinder and of the physical tip radius; near-surface flag.
+    """Clearance of the scenario's vehicle shape and of the physical tip radius; near flag.
 
     .. pydrake_system::
 
@@ -25,11 +32,20 @@ class SafetyMonitor(LeafSystem):
         output_ports:
         - safety
 
-    - ``state`` (13): the plant state; only the position p (world, m) is used.
-    - ``safety`` (3): [clearance (m) of the vertical collision cylinder (radius r, half-height h
-      of :class:`SafetyConfig`; ≤ 0 is a collision), near-surface flag (1 when within 0.5 m of a
-      wall laterally or 0.25 m of floor/ceiling, else 0), clearance (m) of a cylinder of the tip
-      radius l + ρ (reported, never stops the run)].
+    - ``state`` (13): the plant state; the position p (world, m) and, for the ``physical``
+      shape, the attitude q are used.
+    - ``safety`` (3): [clearance (m) of the scenario's vehicle shape (:attr:`shape`; ≤ 0 is a
+      collision), near-surface flag (1 or 0), clearance (m) of a vertical cylinder of the tip
+      radius l + ρ and the reference half-height (reported, never stops the run)].
+
+    Shapes (``SafetyConfig.vehicle_shape``): ``reference``, the vertical collision cylinder (r,
+    h) of :class:`SafetyConfig`; ``physical``, the airframe (radius l + ρ, half-height
+    ``physical_half_height_m``) about the body z axis, whose clearance is the exact clearance
+    of the vertical cylinder enclosing it at the current attitude
+    (:func:`~tiltquad_drake.tilt.room.oriented_extent`). Near flag: for ``reference`` the
+    authors' rule on the centre (within 0.5 m of a wall laterally or 0.25 m of floor/ceiling);
+    for ``physical`` the same margins less the reference cylinder's size, on the shape's own
+    clearance (within 0.22 m of a wall or 0.20 m of floor/ceiling).
 
     The simulator's monitor (see :func:`tiltquad_drake.tilt.run.collision_monitor`) reads this port;
     :meth:`obstacle_at` names the nearest obstacle for the log.
@@ -40,30 +56,64 @@ class SafetyMonitor(LeafSystem):
         self._config = config.validate()
         self._room = room
         self._tip_radius = tip_radius_m
+        if config.vehicle_shape == "physical":
+            half = config.physical_half_height_m
+            self._shape = VehicleShape("physical", tip_radius_m, half, True)
+        else:
+            self._shape = VehicleShape(
+                "reference", config.collision_radius_m, config.collision_half_height_m, False
+            )
         self._radii = np.array([config.collision_radius_m, tip_radius_m, 0.0])
         self._half_heights = np.array([config.collision_half_height_m] * 2 + [0.0])
+        # The physical shape's near margins: the reference rule's, less the reference cylinder.
+        self._near_shape = (
+            config.near_lateral_m - DRONE_RADIUS_M,
+            config.near_vertical_m - DRONE_HALF_HEIGHT_M,
+        )
         self._state = self.DeclareVectorInputPort("state", STATE_SIZE)
         self.DeclareVectorOutputPort("safety", 3, self._calc_safety)
 
-    def _clearances(self, p: np.ndarray) -> tuple[float, bool, float]:
-        # One vectorised call for the three shapes (collision cylinder, tip cylinder, point):
+    @property
+    def shape(self) -> VehicleShape:
+        """The collision shape the clearance (column 0) is of."""
+        return self._shape
+
+    def shape_extent(self, quaternion: np.ndarray) -> tuple[float, float]:
+        """Radius and half-height (m) of the vertical cylinder the clearance is computed for:
+        the shape itself, or for ``physical`` its enclosure at attitude ``quaternion``."""
+        s = self._shape
+        if not s.oriented:
+            return s.radius_m, s.half_height_m
+        return oriented_extent_kernel(s.radius_m, s.half_height_m, *map(float, quaternion))
+
+    def _clearances(self, x: np.ndarray) -> tuple[float, bool, float]:
+        # One vectorised call for the three shapes (collision shape, tip cylinder, point):
         # this runs at every integrator step, and each call has a fixed NumPy overhead.
         c = self._config
-        d = self._room.distances(np.tile(p, (3, 1)), self._radii, self._half_heights)
-        near = near_surface_from_distances(d[2], c.near_lateral_m, c.near_vertical_m)
+        p = x[POSITION]
+        radii, halves = self._radii, self._half_heights
+        if self._shape.oriented:
+            radii, halves = radii.copy(), halves.copy()
+            radii[0], halves[0] = self.shape_extent(x[QUATERNION])
+        d = self._room.distances(np.tile(p, (3, 1)), radii, halves)
+        if self._shape.oriented:
+            near = near_surface_from_distances(d[0], *self._near_shape)
+        else:
+            near = near_surface_from_distances(d[2], c.near_lateral_m, c.near_vertical_m)
         return float(d[0].min()), bool(near), float(d[1].min())
 
     def _calc_safety(self, context: Context, output: BasicVector) -> None:
-        p = self._state.Eval(context)[POSITION]
-        if not np.all(np.isfinite(p)):
+        x = self._state.Eval(context)
+        used = x[0:10] if self._shape.oriented else x[POSITION]
+        if not np.all(np.isfinite(used)):
             output.SetFromVector([-np.inf, 1.0, -np.inf])
             return
-        clearance, near, tip = self._clearances(p)
+        clearance, near, tip = self._clearances(x)
         output.SetFromVector([clearance, 1.0 if near else 0.0, tip])
 
-    def obstacle_at(self, position_m: np.ndarray) -> str:
-        """Name of the obstacle nearest to the collision cylinder at ``position_m``."""
-        c = self._config
-        return self._room.cylinder_clearance(
-            position_m, c.collision_radius_m, c.collision_half_height_m
-        ).obstacle
+    def obstacle_at(self, position_m: np.ndarray, quaternion: np.ndarray | None = None) -> str:
+        """Name of the obstacle nearest to the collision shape at ``position_m`` (attitude
+        ``quaternion``, level when None)."""
+        q = np.array([1.0, 0.0, 0.0, 0.0]) if quaternion is None else quaternion
+        r, h = self.shape_extent(q)
+        return self._room.cylinder_clearance(position_m, r, h).obstacle
