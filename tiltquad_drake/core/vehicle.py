@@ -74,8 +74,9 @@ class Vehicle(abc.ABC):
     player: str
     #: The Graphviz renderings kept in ``diagrams/``: rendered name -> scenario file stem.
     rendered_diagrams: Mapping[str, str] = {}
-    #: The campaign table's vehicle columns.
-    campaign_columns: CampaignColumns
+    #: The module of the vehicle's campaign parts: ``AXES``, ``CAMPAIGN_COLUMNS``,
+    #: ``parameters``, ``summarize_log`` and optionally ``summary``.
+    campaign_module: str
     #: The vehicle's own ``tiltquad`` subcommands: name -> "module:function(argv, prog)".
     commands: Mapping[str, str] = {}
     #: ``tiltquad simulate`` flags that override a field of this vehicle's section:
@@ -119,25 +120,36 @@ class Vehicle(abc.ABC):
         """Raise :class:`~tiltquad_drake.core.errors.ConfigError` (prefixed by ``where``) if a
         loaded log lacks a signal this vehicle's tools read, or has it in the wrong shape."""
 
-    @abc.abstractmethod
     def summarize_log(
         self, log: Mapping[str, np.ndarray], timing: Mapping[str, np.ndarray]
     ) -> dict[str, Any]:
         """A few numbers of a run's log (and ``timing.npz``) that its metrics lack, kept by a
-        campaign instead of the log itself."""
+        campaign instead of the log itself (the campaign module's ``summarize_log``)."""
+        return self._campaign().summarize_log(log, timing)
 
-    @abc.abstractmethod
     def campaign_parameters(self, scenario: Any, base: Any) -> dict[str, Any]:
         """The physical values a campaign run varies, as :attr:`campaign_columns` parameters
-        (offsets relative to the campaign's ``base`` scenario)."""
+        (offsets relative to the campaign's ``base`` scenario; the module's ``parameters``)."""
+        return self._campaign().parameters(scenario, base)
 
     def campaign_axes(self) -> Mapping[str, Callable[[Any, Any], list]]:
-        """Vehicle-specific campaign axes: name -> builder(value, base) -> list of choices."""
-        return {}
+        """Vehicle-specific campaign axes (the module's ``AXES``): name ->
+        builder(value, base) -> list of choices."""
+        return self._campaign().AXES
 
     def campaign_summary(self, ok_rows: list[dict[str, Any]]) -> dict[str, Any]:
-        """Extra entries of a campaign's ``summary.json`` over its finished runs."""
-        return {}
+        """Extra entries of a campaign's ``summary.json`` over its finished runs (the module's
+        ``summary``, if it has one)."""
+        summary = getattr(self._campaign(), "summary", None)
+        return {} if summary is None else summary(ok_rows)
+
+    @property
+    def campaign_columns(self) -> CampaignColumns:
+        """The campaign table's vehicle columns (the module's ``CAMPAIGN_COLUMNS``)."""
+        return self._campaign().CAMPAIGN_COLUMNS
+
+    def _campaign(self) -> Any:
+        return importlib.import_module(self.campaign_module)
 
     def publish(
         self,

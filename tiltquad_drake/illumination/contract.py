@@ -9,7 +9,6 @@ import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.vehicle import Vehicle
-from tiltquad_drake.illumination import campaign
 
 
 class IlluminationVehicle(Vehicle):
@@ -25,7 +24,7 @@ class IlluminationVehicle(Vehicle):
         "controller_healthy", "control_effort", "illuminance_min", "constraint_violation_max",
         "spot_speed_rms", "solver_failures",
     )  # fmt: skip
-    campaign_columns = campaign.CAMPAIGN_COLUMNS
+    campaign_module = "tiltquad_drake.illumination.campaign"
 
     def build_diagram(self, scenario: Any, *, meshcat: Any = None) -> Any:
         from tiltquad_drake.illumination.diagram import build_illumination_diagram
@@ -42,20 +41,6 @@ class IlluminationVehicle(Vehicle):
             check_signals(signals)
         except ConfigError as exc:
             raise ConfigError(f"{where}: unreadable 'illumination' log: {exc}") from None
-
-    def summarize_log(
-        self, log: Mapping[str, np.ndarray], timing: Mapping[str, np.ndarray]
-    ) -> dict[str, Any]:
-        return campaign.summarize_log(log, timing)
-
-    def campaign_parameters(self, scenario: Any, base: Any) -> dict[str, Any]:
-        return campaign.parameters(scenario, base)
-
-    def campaign_axes(self) -> Mapping[str, Any]:
-        return campaign.AXES
-
-    def campaign_summary(self, ok_rows: list[dict[str, Any]]) -> dict[str, Any]:
-        return campaign.summary(ok_rows)
 
 
 VEHICLE = IlluminationVehicle()

@@ -10,7 +10,6 @@ import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.vehicle import Vehicle
-from tiltquad_drake.tilt import campaign
 from tiltquad_drake.tilt.control.config import INPUT_TARGETS, SOLVERS
 
 #: Signals every tilting-quadrotor log has, with their widths (``docs/formats.md``).
@@ -26,6 +25,30 @@ LOG_SIGNALS: dict[str, int] = {
     "disturbance_force": 3,
     "solver_stats": 4,
     "safety": 3,
+}
+#: Signals a log has only in some runs (estimation mode ``ekf``), checked when present.
+OPTIONAL_LOG_SIGNALS: dict[str, int] = {
+    "estimated_state": 13,
+    "estimated_force": 3,
+    "covariance_diagonal": 18,
+    "innovation_stats": 8,
+    "true_force": 3,
+    "estimation_error": 18,
+    "nees": 2,
+    "imu": 6,
+    "motion_capture": 10,
+    "wrench_applied": 6,
+}
+
+
+#: Signals of a run with the NMPC's obstacle rows on (``nmpc.obstacles.enabled``), checked when
+#: present; their widths depend on the horizon N and the rows per stage K, so each must be a
+#: multiple of: ``predicted_positions`` 3·(N+1), ``obstacle_constraints`` 4·N·K,
+#: ``obstacle_stats`` 3 (``docs/formats.md``).
+OBSTACLE_LOG_SIGNALS: dict[str, int] = {
+    "predicted_positions": 3,
+    "obstacle_constraints": 4,
+    "obstacle_stats": 3,
 }
 
 
@@ -52,7 +75,7 @@ class TiltVehicle(Vehicle):
             },
         ),
     }
-    campaign_columns = campaign.CAMPAIGN_COLUMNS
+    campaign_module = "tiltquad_drake.tilt.campaign"
 
     def build_diagram(self, scenario: Any, *, meshcat: Any = None) -> Any:
         from tiltquad_drake.tilt.diagram import build_tilt_diagram
@@ -71,17 +94,19 @@ class TiltVehicle(Vehicle):
                 raise ConfigError(
                     f"{where}: signal {key!r} must have shape ({n}, {width}), got {arr.shape}"
                 )
-
-    def summarize_log(
-        self, log: Mapping[str, np.ndarray], timing: Mapping[str, np.ndarray]
-    ) -> dict[str, Any]:
-        return campaign.summarize_log(log, timing)
-
-    def campaign_parameters(self, scenario: Any, base: Any) -> dict[str, Any]:
-        return campaign.parameters(scenario, base)
-
-    def campaign_axes(self) -> Mapping[str, Any]:
-        return campaign.AXES
+        for key, width in OPTIONAL_LOG_SIGNALS.items():
+            arr = signals.get(key)
+            if arr is not None and arr.shape != (n, width):
+                raise ConfigError(
+                    f"{where}: signal {key!r} must have shape ({n}, {width}), got {arr.shape}"
+                )
+        for key, unit in OBSTACLE_LOG_SIGNALS.items():
+            arr = signals.get(key)
+            if arr is not None and (arr.ndim != 2 or arr.shape[0] != n or arr.shape[1] % unit):
+                raise ConfigError(
+                    f"{where}: signal {key!r} must have shape ({n}, a multiple of {unit}), "
+                    f"got {arr.shape}"
+                )
 
 
 VEHICLE = TiltVehicle()
