@@ -23,6 +23,7 @@ from pydrake.geometry import Meshcat
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
 from tiltquad_drake.tilt.scene.layout import TiltQuadScene
+from tiltquad_drake.tilt.scene.prediction import add_prediction, record_prediction
 from tiltquad_drake.viz.drone_model import ROTOR_NAMES, DroneLook, body_pose, rotor_transforms
 from tiltquad_drake.viz.hud import hud_html
 from tiltquad_drake.viz.recording import (
@@ -107,6 +108,7 @@ def record_log(
     if collision is not None:
         scene.add_collision(collision.point_m, collision.obstacle)
     trail_pieces = _add_trail_pieces(scene, signals, schedule) if trail else []
+    plan = add_prediction(scene.meshcat, scene.prefix, signals)  # a run with obstacle rows
 
     start_recording(scene.meshcat, schedule)
     poses = {scene.drone_path: [body_pose(state[i]) for i in idx]}
@@ -115,6 +117,8 @@ def record_log(
         for j, name in enumerate(ROTOR_NAMES):
             poses[f"{variant}/{name}"] = [frame[j] for frame in rotors]
     record_transforms(scene.meshcat, schedule, poses)
+    if plan:
+        record_prediction(scene.meshcat, scene.prefix, signals, schedule)
     near = safety[idx, 1] > 0.5
     normal, alert = scene.variant_paths
     record_visibility(scene.meshcat, schedule, normal, ~near)
