@@ -1,7 +1,13 @@
 #!/usr/bin/env python3
-"""Closed-loop NMPC benchmark: the whole nominal 25 s scenario for each back end, JSON out.
+"""Closed-loop NMPC benchmark: a whole 25 s scenario for each back end, JSON out.
 
-    python benchmarks/bench_nmpc.py [--solvers snopt ipopt rti] [--duration S]
+    python benchmarks/bench_nmpc.py [--scenario tilt_physical] [--solvers snopt ipopt rti]
+                                    [--duration S]
+
+The default scenario is ``tilt_physical``: the report's path, the physical airframe, the
+obstacle rows on. ``targets`` checks the speed targets of the obstacle-aware NMPC on this
+2-core machine: ``rti`` per-step median ≤ 0.35 ms and p95 ≤ 0.7 ms, ``snopt`` median ≤ 10 ms,
+the whole 25 s run with ``rti`` (build and simulate, in-process) ≤ 3 s.
 
 Each back end runs in a fresh subprocess (so peak memory and JIT/cache loading are its own).
 Per controller step: the whole discrete update (reference read, warm start, solve, extraction)
@@ -23,7 +29,14 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
-SCENARIO = REPO / "diagrams" / "tilt_nominal.yaml"
+SCENARIO = "tilt_physical"
+#: (solver, figure, limit): the speed targets of the obstacle-aware NMPC (ms, or s for the run).
+TARGETS = (
+    ("rti", "controller_step_ms.median", 0.35),
+    ("rti", "controller_step_ms.p95", 0.7),
+    ("snopt", "controller_step_ms.median", 10.0),
+    ("rti", "build_and_simulate_wall_s", 3.0),
+)
 
 
 def _stats_ms(seconds: np.ndarray) -> dict[str, float]:
@@ -36,15 +49,15 @@ def _stats_ms(seconds: np.ndarray) -> dict[str, float]:
     }
 
 
-def run_one(solver: str, duration: float) -> dict:
-    """Simulate the nominal scenario with ``solver`` in this process; return its figures."""
+def run_one(solver: str, duration: float, scenario_name: str = SCENARIO) -> dict:
+    """Simulate the scenario with ``solver`` in this process; return its figures."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     sys.path.insert(0, str(REPO))
     from tiltquad_drake.tilt import metrics
     from tiltquad_drake.tilt.run import simulate_tilt
     from tiltquad_drake.vehicles import load_scenario
 
-    scenario = load_scenario(SCENARIO)
+    scenario = load_scenario(scenario_name)
     scenario.tilt.nmpc.solver = solver
     start = time.perf_counter()
     with warnings.catch_warnings():
@@ -62,6 +75,9 @@ def run_one(solver: str, duration: float) -> dict:
     )
     return {
         "solver": solver,
+        "scenario": scenario.name,
+        "horizon": scenario.tilt.nmpc.horizon,
+        "obstacle_rows": scenario.tilt.nmpc.obstacles.enabled,
         "controller_step_ms": _stats_ms(facts["controller_step_s"]),
         "solve_ms": _stats_ms(log["solver_stats"][solved, 0]),
         "steps": int(facts["controller_step_s"].size),
@@ -79,24 +95,38 @@ def run_one(solver: str, duration: float) -> dict:
                 "position_error_max",
                 "orientation_error_final",
                 "solver_failures",
+                "min_clearance",
+                "obstacle_slack_steps",
+                "obstacle_binding_steps",
             )
+            if key in m
         },
     }
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default=SCENARIO, help="a shipped name or a file")
     parser.add_argument("--solvers", nargs="+", default=["snopt", "ipopt", "rti"])
     parser.add_argument("--duration", type=float, default=25.0)
     parser.add_argument("--one", help=argparse.SUPPRESS)  # child mode
     args = parser.parse_args()
     if args.one:
-        print(json.dumps(run_one(args.one, args.duration)))
+        print(json.dumps(run_one(args.one, args.duration, args.scenario)))
         return
     results = {}
     for solver in args.solvers:
         out = subprocess.run(
-            [sys.executable, __file__, "--one", solver, "--duration", str(args.duration)],
+            [
+                sys.executable,
+                __file__,
+                "--one",
+                solver,
+                "--duration",
+                str(args.duration),
+                "--scenario",
+                args.scenario,
+            ],
             check=True,
             capture_output=True,
             text=True,
@@ -106,6 +136,15 @@ def main() -> None:
         a = results["rti"]["tracking"]["position_error_rms"]
         b = results["snopt"]["tracking"]["position_error_rms"]
         results["rti_vs_snopt_rms_difference_m"] = round(abs(a - b), 6)
+    targets = {}
+    for solver, figure, limit in TARGETS:
+        if solver not in results or args.duration != 25.0:
+            continue
+        value = results[solver]
+        for part in figure.split("."):
+            value = value[part]
+        targets[f"{solver} {figure}"] = {"value": value, "limit": limit, "met": value <= limit}
+    results["targets"] = targets
     results["machine"] = {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
     print(json.dumps(results, indent=2))
 

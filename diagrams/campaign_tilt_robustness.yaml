@@ -1,23 +1,29 @@
-# Default robustness campaign of the tilting quadrotor (143 runs of the nominal 25 s flight).
+# Default robustness campaign of the tilting quadrotor (143 runs of the 25 s flight on the report's
+# exact path, diagrams/tilt_physical.yaml: the physical airframe, the NMPC's obstacle rows on).
 # Not a scenario file: run it with  python scripts/campaign.py diagrams/campaign_tilt_robustness.yaml
 # Schema: tiltquad_drake/campaign/spec.py (file) and variations.py (axes); a group's axes are
 # crossed, the groups add up. Mismatch changes the simulated plant only, the NMPC keeps the
-# nominal model. The RTI back end is used for throughput (a 25 s run takes a few seconds).
+# nominal model, so every group with mass, inertia or c_f mismatch has the disturbance observer
+# on, except mismatch_grid: the report's controller without it, kept apart as the demonstration
+# of its stated limit (no integral action). The RTI back end is used for throughput (a 25 s run
+# takes a few seconds).
 campaign: tilt_robustness
 description: >-
-  Nominal 25 s flight of the tilting quadrotor (diagrams/tilt_nominal.yaml) with the RTI NMPC:
-  50 Gaussian-wind seeds, a model-mismatch grid and random draws (mass ±20 %, inertia ±20 %,
-  c_f ±10 %; the grid also with the disturbance observer on), a constant-wind sweep over
-  magnitude and direction, initial-position offsets
-  and sensor-noise levels.
-scenario: tilt_nominal.yaml
+  The report's path at the report vehicle's size (diagrams/tilt_physical.yaml: physical shape,
+  obstacle rows on) with the RTI NMPC: 50 Gaussian-wind seeds, a model-mismatch grid (mass
+  ±20 %, inertia ±20 %, c_f ±10 %) without and with the disturbance observer, random mismatch
+  draws with the observer, a constant-wind sweep over magnitude and direction,
+  initial-position offsets and sensor-noise levels. The grid without the observer is the
+  report's stated limit, reported apart.
+scenario: tilt_physical.yaml
 set:
   tilt.nmpc.solver: rti
 groups:
   - name: noise_seeds                     # 50: Gaussian wind, σ = 0.2 N per axis (report §3.1.2)
     set: {tilt.wind.mode: gaussian, tilt.wind.sigma_n: 0.2}
     seeds: {first: 0, count: 50}
-  - name: mismatch_grid                   # 12: mass at 3 levels x inertia, c_f at both ends
+  - name: mismatch_grid                   # 12: mass at 3 levels x inertia, c_f at both ends,
+                                          #   no observer: the report's limit, reported apart
     mismatch:
       mass_scale: [0.8, 1.0, 1.2]
       inertia_scale: [0.8, 1.2]
@@ -28,7 +34,8 @@ groups:
       mass_scale: [0.8, 1.0, 1.2]
       inertia_scale: [0.8, 1.2]
       thrust_coefficient_scale: [0.9, 1.1]
-  - name: mismatch_random                 # 20: uniform draws in the same ranges
+  - name: mismatch_random                 # 20: uniform draws in the same ranges, observer on
+    set: {tilt.disturbance_observer.enabled: true}
     random_mismatch:
       count: 20
       seed: 2024
