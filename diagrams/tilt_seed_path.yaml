@@ -7,6 +7,8 @@ name: tilt_seed_path
 random_seed: 0
 simulation_duration: 25.0
 tilt:
+  # The opt-in that lets a scenario fly into an obstacle on purpose, to show the collision.
+  planner: {fly_into_obstacles: true}
   wind: {mode: none}
   # Input cost about the hover wrench, not zero (docs/corrections.md): the authors' code's zero
   # target leaves a steady thrust deficit, and with it the constant-wind peak error is 10.5 cm

@@ -1,18 +1,29 @@
 """``scripts/campaign.py``: run a campaign file, then write its table and report.
 
 Exit code 0 when the campaign ran (failed runs are results, not errors), 2 with one line on
-stderr for a bad campaign file or flag, 130 when interrupted (finished runs are kept: run the
-same command again to resume).
+stderr for a bad campaign file or flag or a scheduler that does not answer (nothing written), 1
+with one line when the scheduler went away mid-campaign, 130 / 143 when stopped by Ctrl-C /
+SIGTERM (in every case the finished runs are kept: run the same command again to resume).
+``--workers`` above this machine's cores is capped to them, with a note.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 from pathlib import Path
 
-from tiltquad_drake.core.cli import OUT_ROOT, OneLineParser, fail, nonnegative_int, positive_float
+from tiltquad_drake.core.cli import (
+    OUT_ROOT,
+    OneLineParser,
+    fail,
+    interrupted,
+    nonnegative_int,
+    positive_float,
+)
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.progress import RunCountBar
 
@@ -38,37 +49,84 @@ def parser(prog: str = "tiltquad campaign") -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None, prog: str = "tiltquad campaign") -> int:
     """``tiltquad campaign``: run a campaign file, then write its table and report."""
     args = parser(prog).parse_args(argv)
+    from tiltquad_drake.core.simulation import terminate_as_interrupt
+
+    try:
+        with terminate_as_interrupt():
+            return _main(args, prog)
+    except KeyboardInterrupt as exc:  # before or after the runs (during them: see _main)
+        return interrupted(prog, exc, "finished runs are stored; run the same command to resume")
+
+
+def workers_for_machine(workers: int | None, prog: str, quiet: bool) -> int | None:
+    """``--workers``, capped to this machine's cores (more only share them), with a note."""
+    cores = os.cpu_count() or 1
+    if workers is not None and workers > cores:
+        if not quiet:
+            sys.stderr.write(f"{prog}: note: --workers {workers} is more than this machine's "
+                             f"{cores} cores; using {cores}\n")  # fmt: skip
+        return cores
+    return workers
+
+
+def _main(args: argparse.Namespace, prog: str) -> int:
     from tiltquad_drake.campaign import load_campaign, run_campaign, write_outputs
+    from tiltquad_drake.campaign.execute import (
+        SchedulerLostError,
+        SchedulerUnavailableError,
+        probe_scheduler,
+    )
+    from tiltquad_drake.core.output import check_output_dir
 
     try:
         if args.limit == 0:
             raise ConfigError("--limit must be >= 1")
         if args.scheduler is not None and args.workers is not None:
             raise ConfigError("--workers applies to the local cluster; not with --scheduler")
+        if args.scheduler is not None and not args.report_only:
+            try:  # before loading anything: a closed or malformed address fails at once
+                probe_scheduler(args.scheduler)
+            except SchedulerUnavailableError as exc:
+                raise ConfigError(str(exc)) from None
+        if args.out is not None:
+            check_output_dir(args.out)
         campaign = load_campaign(args.campaign, duration_s=args.duration, limit=args.limit)
         out = args.out or OUT_ROOT / "campaigns" / campaign.name
-        if out.exists() and not out.is_dir():
-            raise ConfigError(f"--out {str(out)!r} exists and is not a folder")
+        check_output_dir(out)
     except ConfigError as exc:
         return fail(prog, str(exc))
+    workers = workers_for_machine(args.workers, prog, args.quiet)
+    if not args.report_only and workers != 0:
+        # One line for every cluster fault (below), never distributed's own tracebacks.
+        with contextlib.suppress(ImportError):
+            from tiltquad_drake.campaign.execute import silence_distributed_logs
+
+            silence_distributed_logs()
     if not args.report_only:
         bar = RunCountBar(campaign.name, enabled=not args.quiet)
         try:
             run_campaign(
                 campaign,
                 out,
-                workers=args.workers,
+                workers=workers,
                 scheduler=args.scheduler,
                 progress=bar,
                 retry_failed=args.retry_failed,
                 keep_logs=args.keep_logs,
             )
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             bar.close()
-            sys.stderr.write(f"{prog}: interrupted; finished runs are stored in {out}, "
-                             "run the same command again to resume\n")  # fmt: skip
-            return 130
-        except OSError as exc:  # e.g. the scheduler cannot be reached
+            return interrupted(
+                prog, exc, f"finished runs are stored in {out}; run the same command to resume"
+            )
+        except SchedulerUnavailableError as exc:  # nothing was written
+            bar.close()
+            return fail(prog, str(exc))
+        except SchedulerLostError as exc:
+            bar.close()
+            sys.stderr.write(f"{prog}: error: {exc}\n")
+            return 1
+        except OSError as exc:
             bar.close()
             return fail(prog, str(exc))
         bar.close()

@@ -12,7 +12,16 @@
 Each finished run is written at once (:class:`.store.RunStore`), so an interrupted campaign
 loses at most the runs in flight, and a re-run executes only the runs not stored yet. Identical
 variations (same content key) run once. A failed run (an exception in the simulation, or a
-worker that died) is stored as ``failed`` with its error, type and seed; the campaign goes on.
+task that killed its workers ``distributed.scheduler.allowed-failures`` times) is stored as
+``failed`` with its error, type and seed; the campaign goes on.
+
+Cluster faults: a worker process that dies mid-run loses nothing (the scheduler runs its task
+again elsewhere, and the run is stored once, when its result arrives). A scheduler address that
+is malformed or where nothing listens fails in well under :data:`CONNECT_TIMEOUT_S` with
+:class:`SchedulerUnavailableError` and writes nothing. A scheduler lost mid-campaign raises
+:class:`SchedulerLostError` as soon as the client notices: the runs in flight are not stored (not
+as failures either), so running the same campaign against a new scheduler resumes exactly
+with the runs that are missing.
 """
 
 from __future__ import annotations
@@ -22,6 +31,8 @@ import dataclasses
 import datetime
 import logging
 import os
+import re
+import socket
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -33,6 +44,55 @@ from tiltquad_drake.campaign.store import RunStore
 
 #: progress(done, total, record): called once before the first run (record None) and after each.
 Progress = Callable[[int, int, dict[str, Any] | None], None]
+#: Longest wait for a scheduler to answer (s), connection and handshake together.
+CONNECT_TIMEOUT_S = 3.0
+#: ``[tcp://|tls://]HOST:PORT``, the scheduler addresses a campaign accepts.
+ADDRESS = re.compile(r"^(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9a-fA-F:]+\]|[^\s:/\[\]]+):"
+                     r"(?P<port>[0-9]{1,5})/?$")  # fmt: skip
+
+
+class SchedulerUnavailableError(ConnectionError):
+    """The scheduler address is malformed, or no scheduler answers there."""
+
+
+class SchedulerLostError(ConnectionError):
+    """The scheduler went away during the campaign; the finished runs are stored."""
+
+
+def check_scheduler_address(address: str) -> tuple[str, str, int]:
+    """(scheme, host, port) of a scheduler address, or :class:`SchedulerUnavailableError`."""
+    match = ADDRESS.match(address.strip())
+    port = int(match["port"]) if match else 0
+    if match is None or not 1 <= port <= 65535:
+        raise SchedulerUnavailableError(
+            f"--scheduler {address!r} is not a scheduler address: expected tcp://HOST:PORT "
+            "with PORT in 1..65535"
+        )
+    return match["scheme"] or "tcp", match["host"].strip("[]"), port
+
+
+def probe_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> str:
+    """Check that something listens at ``address`` (one TCP connect, at most ``timeout_s``);
+    return it as ``scheme://host:port``, or raise :class:`SchedulerUnavailableError`."""
+    scheme, host, port = check_scheduler_address(address)
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s) as probe:
+            # A Dask server writes its handshake as soon as it accepts a connection; something
+            # that stays silent is not a scheduler (and would hang the client's own handshake).
+            if scheme == "tcp" and not probe.recv(1):
+                raise ConnectionResetError("closed the connection")
+    except OSError as exc:
+        reason = (
+            f"connected, but no Dask handshake within {timeout_s:g} s"
+            if isinstance(exc, TimeoutError)
+            else (exc.strerror or str(exc))
+        )
+        raise SchedulerUnavailableError(
+            f"no Dask scheduler answers at {address} ({reason}); start one with "
+            "'dask scheduler' or omit --scheduler to use a local cluster"
+        ) from None
+    host_text = f"[{host}]" if ":" in host else host
+    return f"{scheme}://{host_text}:{port}"
 
 
 @dataclasses.dataclass
@@ -89,7 +149,6 @@ def run_campaign(
 
         raise ConfigError(f"workers must be an integer >= 0, got {workers!r}")
     store = RunStore(out_dir)
-    store.write_manifest(campaign)
     first: dict[str, RunSpec] = {}
     for spec in campaign.runs:
         first.setdefault(spec.key, spec)
@@ -115,12 +174,14 @@ def run_campaign(
 
     if not pending or (client is None and workers == 0 and scheduler is None):
         n_workers, address = 0, "in-process"  # also when all is stored: no cluster needed
+        store.write_manifest(campaign)
         begin()
         for spec in pending:
             finish(spec, run_spec(spec, keep_logs))
         end = time.perf_counter()
     else:
         with _client(client, workers, scheduler) as active:
+            store.write_manifest(campaign)  # connected: only now is anything written
             start = time.perf_counter()  # throughput excludes the cluster's start-up
             n_workers = len(active.scheduler_info().get("workers", {}))
             address = str(active.scheduler.address)
@@ -160,18 +221,36 @@ def _run_on(
         client.submit(run_spec, spec, keep_logs, key=f"campaign-run-{spec.key}", pure=False): spec
         for spec in pending
     }
+    total = len(futures)
     try:
         for future in as_completed(futures):
             spec = futures.pop(future)
             try:
                 record = future.result()
-            except Exception as exc:  # the task itself died (worker killed, unpicklable, ...)
+            except Exception as exc:  # the task died: a cluster fault or a run that kills workers
+                if _scheduler_lost(client, future, exc):
+                    raise SchedulerLostError(
+                        f"the Dask scheduler at {client.scheduler.address} went away after "
+                        f"{total - len(futures) - 1} of {total} runs; the finished runs are "
+                        "stored: run the same command against a new scheduler to resume"
+                    ) from None
                 record = failure_record(spec, exc)
             finish(spec, record)
             future.release()
     finally:
         for future in futures:  # interrupted: do not leave work queued on a shared cluster
             future.cancel()
+
+
+def _scheduler_lost(client: Any, future: Any, exc: BaseException) -> bool:
+    """Whether a task's exception means the scheduler went away (not the run's own fault)."""
+    import asyncio
+
+    from distributed.comm.core import CommClosedError
+
+    if isinstance(exc, asyncio.CancelledError | CommClosedError | OSError):
+        return True
+    return future.status == "cancelled" or client.status not in ("running", "connecting")
 
 
 @contextlib.contextmanager
@@ -181,11 +260,47 @@ def _client(client: Any, workers: int | None, scheduler: str | None) -> Iterator
     elif scheduler is not None:
         from distributed import Client
 
-        with Client(scheduler, timeout="30s") as remote:
+        address = probe_scheduler(scheduler)  # a refused or malformed address fails at once
+        try:
+            remote = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except (OSError, TimeoutError) as exc:
+            raise SchedulerUnavailableError(
+                f"no Dask scheduler answers at {scheduler} ({' '.join(str(exc).split())})"
+            ) from None
+        with _quiet_client_logs(), remote:
             yield remote
     else:
         with local_cluster(workers) as local:
             yield local
+
+
+def silence_distributed_logs() -> dict[str, int]:
+    """Set every ``distributed`` (and tornado, asyncio) logger to CRITICAL; return the previous
+    levels. ``distributed`` configures its child loggers' levels when imported, so this imports
+    it first and covers every logger it has made."""
+    import distributed  # noqa: F401 - its import sets the levels this overrides
+
+    names = ["distributed", "tornado", "asyncio"] + [
+        name
+        for name in list(logging.root.manager.loggerDict)
+        if name.startswith(("distributed.", "tornado."))
+    ]
+    previous = {name: logging.getLogger(name).level for name in names}
+    for name in names:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+    return previous
+
+
+@contextlib.contextmanager
+def _quiet_client_logs() -> Iterator[None]:
+    """While the campaign talks to a remote scheduler, ``distributed``'s reconnection tracebacks
+    are not shown: a lost scheduler is reported once, as :class:`SchedulerLostError`."""
+    previous = silence_distributed_logs()
+    try:
+        yield
+    finally:
+        for name, level in previous.items():
+            logging.getLogger(name).setLevel(level)
 
 
 @contextlib.contextmanager

@@ -43,6 +43,8 @@ def run_spec(spec: RunSpec, keep_log: bool = False) -> dict[str, Any]:
             result = vehicle.run(
                 spec.scenario, Path(tmp), duration_s=spec.duration_s, figures=False, replay=False
             )
+            if result.metrics.get("interrupted"):  # Ctrl-C of an in-process campaign: not a
+                raise KeyboardInterrupt  # result to store, the campaign stops (and resumes)
             with np.load(Path(tmp) / "timing.npz") as archive:
                 timing = {k: archive[k] for k in archive.files}
             record["metrics"] = result.metrics

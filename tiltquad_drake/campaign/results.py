@@ -7,9 +7,11 @@ column is listed in ``docs/formats.md``).
 ``key`` (content hash, the folder under ``runs/``), ``group``, ``index`` (within the group),
 ``variation`` (the axis values, ``name=value`` separated by ``;``), ``kind``, ``seed``,
 ``status`` (ok | failed | missing = not run yet), ``success`` (ok and completed without
-collision), ``failure_cause`` (``error: <ExceptionType>``, ``collision: <obstacle>``, the
-illumination run's stop reason, or ``incomplete``), ``error_type``, ``error`` (first 300
-characters).
+collision, with a healthy controller), ``failure_cause`` (``error: <ExceptionType>``,
+``collision: <obstacle>``, the illumination run's stop reason, ``state not finite``,
+``incomplete``, or ``controller unhealthy``: the run finished but its controller fell back on
+too many steps, ``controller_healthy`` false by the rule of :mod:`tiltquad_drake.core.health`),
+``error_type``, ``error`` (first 300 characters).
 """
 
 from __future__ import annotations
@@ -76,7 +78,11 @@ def failure_cause(record: dict[str, Any]) -> str | None:
         return str(m["failure"]).split(" at t =")[0]
     if not (record.get("log_summary") or {}).get("state_finite", True):
         return "state not finite"
-    return None if m.get("completed") else "incomplete"
+    if not m.get("completed"):
+        return "incomplete"
+    if m.get("controller_healthy") is False:  # absent (a result stored before it): healthy
+        return "controller unhealthy"
+    return None
 
 
 def write_csv(rows: list[dict[str, Any]], path: str | Path, kind: str) -> None:

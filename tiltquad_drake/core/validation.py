@@ -18,12 +18,13 @@ import numpy as np
 from tiltquad_drake.core.errors import ConfigError
 
 
-def plain_number(value: Any) -> str:
-    """``value`` as a user reads it: NumPy scalars and arrays as plain numbers and lists."""
+def plain_number(value: Any, digits: int | None = None) -> str:
+    """``value`` as a user reads it: NumPy scalars and arrays as plain numbers and lists;
+    ``digits`` significant digits for computed values (eigenvalues), else the shortest repr."""
     if isinstance(value, np.ndarray):
         value = value.tolist()
     if isinstance(value, list | tuple):
-        return "[" + ", ".join(plain_number(v) for v in value) + "]"
+        return "[" + ", ".join(plain_number(v, digits) for v in value) + "]"
     if isinstance(value, bool | np.bool_):
         return str(bool(value)).lower()
     if isinstance(value, int | np.integer):
@@ -34,7 +35,7 @@ def plain_number(value: Any) -> str:
             return "nan"
         if math.isinf(x):
             return "inf" if x > 0 else "-inf"
-        return repr(x)
+        return repr(x) if digits is None else f"{x:.{digits}g}"
     return repr(value)
 
 

@@ -10,8 +10,15 @@ import math
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.limits import (
+    MIN_CONTROL_PERIOD_S,
+    require_at_least,
+    require_at_most,
+    require_between,
+)
 from tiltquad_drake.core.simulator_settings import SimulatorSettings
 from tiltquad_drake.core.validation import (
+    plain_number,
     require_choice,
     require_in_range,
     require_length,
@@ -21,6 +28,14 @@ from tiltquad_drake.core.validation import (
 from tiltquad_drake.illumination.beam import cos_off_nadir, height_bound_m
 from tiltquad_drake.illumination.params import LampParams, QuadrotorParams
 from tiltquad_drake.illumination.road import RoadParams
+
+#: Judgement bounds on what cannot finish or describes no vehicle (errors name them): masses
+#: (kg) four orders of magnitude around the 1.4 kg vehicle, lamp intensities (cd) around its
+#: 10 000 cd, and the MPC's horizons (steps; the paper's are 20 and 5), whose QP grows with them.
+MASS_RANGE_KG = (0.01, 100.0)
+INTENSITY_RANGE_CD = (1.0, 1.0e7)
+MAX_PREDICTION_HORIZON = 200
+MAX_CONTROL_HORIZON = 50
 
 MODES = ("exact", "paper", "none")
 
@@ -98,6 +113,19 @@ class MpcParams:
 
     def validate(self) -> "MpcParams":
         require_positive("mpc.period_s", self.period_s)
+        require_at_least(
+            "mpc.period_s", self.period_s, MIN_CONTROL_PERIOD_S,
+            "shorter periods make a run endless, MIN_CONTROL_PERIOD_S in "
+            "tiltquad_drake/core/limits.py",
+        )  # fmt: skip
+        for name, limit in (("prediction_horizon", MAX_PREDICTION_HORIZON),
+                            ("control_horizon", MAX_CONTROL_HORIZON)):  # fmt: skip
+            if isinstance(getattr(self, name), int | float):
+                require_at_most(
+                    f"mpc.{name}", getattr(self, name), limit,
+                    "a judgement bound on the QP's size and solve time, MAX_PREDICTION_HORIZON "
+                    "and MAX_CONTROL_HORIZON in tiltquad_drake/illumination/scenario.py",
+                )  # fmt: skip
         require_choice("mpc.mode", self.mode, MODES)
         if int(self.control_horizon) != self.control_horizon or self.control_horizon < 1:
             raise ConfigError(
@@ -163,6 +191,25 @@ class IlluminationScenario:
     def __post_init__(self) -> None:
         self.validate()
 
+    def _check_limits(self) -> None:
+        """Masses, inertias and lamp intensities of a vehicle (see the constants above)."""
+        why = "a judgement bound: {}, {} in tiltquad_drake/illumination/scenario.py"
+        require_between(
+            "quadrotor.mass_kg", self.quadrotor.mass_kg, *MASS_RANGE_KG,
+            why.format("this vehicle is 1.4 kg", "MASS_RANGE_KG"),
+        )  # fmt: skip
+        j1, j2, j3 = sorted(float(v) for v in self.quadrotor.inertia_kg_m2)
+        if j1 + j2 < j3 * (1.0 - 1e-9):
+            raise ConfigError(
+                f"quadrotor.inertia_kg_m2 = {plain_number([j1, j2, j3])} kg·m² (sorted) violates "
+                "the triangle inequality of a rigid body: the two smaller principal moments "
+                "must add up to at least the largest"
+            )
+        require_between(
+            "lamp.intensity_cd", self.lamp.intensity_cd, *INTENSITY_RANGE_CD,
+            why.format("this lamp is 10 000 cd", "INTENSITY_RANGE_CD"),
+        )  # fmt: skip
+
     def default_simulator(self) -> SimulatorSettings:
         """Integrator settings of a scenario without ``simulator:``: RK3, error-controlled to
         1e-7, steps of at most a fifth of the controller period (the piecewise-constant input
@@ -173,6 +220,7 @@ class IlluminationScenario:
         """Validate every part, then the cross-field consistency of the illumination bounds."""
         for part in (self.quadrotor, self.lamp, self.road, self.task, self.mpc):
             part.validate()
+        self._check_limits()
         x0 = require_length("initial_state", self.initial_state, 12)
         I0, E0 = self.lamp.intensity_cd, self.task.min_illuminance_lx
         h_ref = self.mpc.follow_height_m

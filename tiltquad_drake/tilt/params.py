@@ -12,13 +12,18 @@ from typing import Self
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.limits import require_between
 from tiltquad_drake.core.validation import (
+    plain_number,
     require_choice,
     require_length,
     require_nonnegative,
     require_positive,
 )
 
+#: Masses a tilting-quadrotor scenario may have (kg): a judgement bound, four orders of magnitude
+#: around the 1.32 kg vehicle; far outside it the rotor and inertia values describe no vehicle.
+MASS_RANGE_KG = (0.01, 100.0)
 #: Rotor layouts of the allocation matrix G_q(α) (``TiltQuadParams.allocation_layout``).
 ALLOCATION_LAYOUTS = ("rigid", "printed")
 
@@ -79,8 +84,22 @@ class TiltQuadParams:
         if eig.min() <= 0:
             raise ConfigError(
                 "inertia_diagonal_kg_m2/inertia_products_kg_m2 must form a positive-definite "
-                f"inertia matrix, eigenvalues {eig}"
+                f"inertia matrix, eigenvalues {plain_number(eig, 6)}"
             )
+        # A rigid body's principal moments obey J1 + J2 >= J3 (each is an integral of a sum of
+        # two squared coordinates); a violation is a typo, not a vehicle.
+        j1, j2, j3 = eig
+        if j1 + j2 < j3 * (1.0 - 1e-9):
+            raise ConfigError(
+                "inertia_diagonal_kg_m2/inertia_products_kg_m2 violate the triangle inequality of "
+                f"a rigid body: principal moments {plain_number(eig, 6)} kg·m², the two smaller "
+                "must add up to at least the largest"
+            )
+        require_between(
+            "mass_kg", self.mass_kg, *MASS_RANGE_KG,
+            "a judgement bound: four orders of magnitude around this 1.32 kg vehicle, "
+            "MASS_RANGE_KG in tiltquad_drake/tilt/params.py",
+        )  # fmt: skip
         return self
 
     @property

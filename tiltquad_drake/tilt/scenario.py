@@ -5,9 +5,22 @@ import dataclasses
 import math
 from typing import Self
 
+import numpy as np
+
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.limits import (
+    MIN_CONTROL_PERIOD_S,
+    require_at_least,
+    require_at_most,
+    require_between,
+)
 from tiltquad_drake.core.simulator_settings import SimulatorSettings
-from tiltquad_drake.core.validation import require_in_range, require_length, require_positive
+from tiltquad_drake.core.validation import (
+    plain_number,
+    require_in_range,
+    require_length,
+    require_positive,
+)
 from tiltquad_drake.tilt.control.config import NmpcConfig
 from tiltquad_drake.tilt.params import TiltQuadParams
 from tiltquad_drake.tilt.safety_config import SafetyConfig
@@ -73,6 +86,11 @@ class MismatchConfig:
     def validate(self) -> Self:
         for field in dataclasses.fields(self):
             require_positive(field.name, getattr(self, field.name))
+            require_between(
+                field.name, getattr(self, field.name), *MISMATCH_SCALE_RANGE,
+                "a judgement bound: a plant ten times off its model is another vehicle, "
+                "MISMATCH_SCALE_RANGE in tiltquad_drake/tilt/scenario.py",
+            )  # fmt: skip
         return self
 
     def apply(self, vehicle: TiltQuadParams) -> TiltQuadParams:
@@ -84,6 +102,13 @@ class MismatchConfig:
             inertia_products_kg_m2=[v * self.inertia_scale for v in vehicle.inertia_products_kg_m2],
             thrust_coefficient=vehicle.thrust_coefficient * self.thrust_coefficient_scale,
         )
+
+
+#: Scales a model mismatch may apply (a judgement bound; the campaigns use ±20 %).
+MISMATCH_SCALE_RANGE = (0.1, 10.0)
+#: Longest NMPC horizon (steps): a judgement bound; the report's is 5, the condensed QP grows as
+#: N³ and a 25 ms control step holds about N = 100 at most on this machine's RTI back end.
+MAX_NMPC_HORIZON = 100
 
 
 @dataclasses.dataclass
@@ -120,6 +145,18 @@ class TiltScenario:
     def validate(self) -> Self:
         if self.initial_position_m is not None:
             require_length("initial_position_m", self.initial_position_m, 3)
+        if isinstance(self.nmpc.horizon, int):
+            require_at_most(
+                "nmpc.horizon", self.nmpc.horizon, MAX_NMPC_HORIZON,
+                "a judgement bound on the solve time per 25 ms step, MAX_NMPC_HORIZON in "
+                "tiltquad_drake/tilt/scenario.py",
+            )  # fmt: skip
+        require_at_least(
+            "nmpc.sample_period_s", self.nmpc.sample_period_s, MIN_CONTROL_PERIOD_S,
+            "shorter periods make a run endless, MIN_CONTROL_PERIOD_S in "
+            "tiltquad_drake/core/limits.py",
+        )  # fmt: skip
+        self._check_room()
         if abs(self.planner.sample_period_s - self.nmpc.sample_period_s) > 1e-12:
             raise ConfigError(
                 "planner.sample_period_s must equal nmpc.sample_period_s (the reference horizon "
@@ -127,3 +164,33 @@ class TiltScenario:
                 f"{self.nmpc.sample_period_s}"
             )
         return self
+
+    def _check_room(self) -> None:
+        """The ceiling above the start and the waypoints; no waypoint in an obstacle."""
+        from tiltquad_drake.tilt.room import DEFAULT_ROOM
+
+        ceiling = self.vehicle.ceiling_height_m
+        start = self.initial_position_m or self.planner.waypoints_m[0]
+        points = [("initial_position_m", start)] if self.initial_position_m else []
+        points += [(f"planner.waypoints_m[{i}]", w) for i, w in enumerate(self.planner.waypoints_m)]
+        for where, point in points:
+            if not float(point[2]) < ceiling:
+                raise ConfigError(
+                    f"vehicle.ceiling_height_m = {plain_number(ceiling)} m is not above "
+                    f"{where} (z = {plain_number(float(point[2]))} m): the ceiling must be above "
+                    "the start and every waypoint"
+                )
+        if self.planner.fly_into_obstacles:
+            return
+        radius = self.safety.collision_radius_m
+        half_height = self.safety.collision_half_height_m
+        for i, w in enumerate(self.planner.waypoints_m):
+            clear = DEFAULT_ROOM.cylinder_clearance(np.asarray(w, float), radius, half_height)
+            if clear.distance_m <= 0:
+                raise ConfigError(
+                    f"planner.waypoints_m[{i}] = {plain_number(list(map(float, w)))} is inside "
+                    f"{clear.obstacle} or its inflation (the collision cylinder, r = "
+                    f"{plain_number(radius)} m, h = {plain_number(2 * half_height)} m, would cut "
+                    f"it by {-clear.distance_m:.3f} m); move the waypoint, or set "
+                    "planner.fly_into_obstacles: true to fly into it on purpose"
+                )

@@ -18,7 +18,9 @@ from pydrake.geometry import Meshcat
 
 from tiltquad_drake.core.cli import OneLineParser
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.limits import MAX_REPLAY_FPS, REPLAY_SPEED_RANGE, require_between
 from tiltquad_drake.core.log_format import load_log
+from tiltquad_drake.core.output import check_output_file
 from tiltquad_drake.viz.recording import make_meshcat
 
 
@@ -69,6 +71,13 @@ def main(argv: Sequence[str] | None = None, prog: str = "tiltquad replay") -> in
     try:
         if not (np.isfinite(args.speed) and args.speed > 0):
             raise ConfigError(f"--speed must be > 0, got {args.speed}")
+        require_between("--speed", args.speed, *REPLAY_SPEED_RANGE,
+                        "REPLAY_SPEED_RANGE in tiltquad_drake/core/limits.py")  # fmt: skip
+        if args.fps is not None:
+            require_between("--fps", args.fps, 1.0, MAX_REPLAY_FPS,
+                            "MAX_REPLAY_FPS in tiltquad_drake/core/limits.py")  # fmt: skip
+        if args.html:
+            check_output_file(args.html, "--html")  # before loading and recording anything
         if args.port is not None and not 1 <= args.port <= 65535:
             raise ConfigError(f"--port must be in 1..65535, got {args.port}")
         signals, meta = load_log(args.log)
@@ -85,6 +94,15 @@ def main(argv: Sequence[str] | None = None, prog: str = "tiltquad replay") -> in
     except ConfigError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
+    try:
+        return _play(meshcat, signals, meta, args)
+    except KeyboardInterrupt:  # Ctrl-C ends a live replay: one line, no traceback
+        print(f"{prog}: interrupted (Ctrl-C)", file=sys.stderr)
+        return 130
+
+
+def _play(meshcat: Meshcat, signals: Mapping[str, np.ndarray], meta: Mapping[str, Any],
+          args: argparse.Namespace) -> int:  # fmt: skip
     print(f"Meshcat: {meshcat.web_url()}", flush=True)
     deadline = time.monotonic() + max(args.wait, 0.0)
     while meshcat.GetNumActiveConnections() == 0 and time.monotonic() < deadline:
