@@ -32,8 +32,9 @@ is a flat cylinder of radius R (the rotor tips, l + ρ) and half-height h whose 
 axis a = R(q) e_z. It is enclosed exactly by the vertical cylinder of :func:`oriented_extent`:
 half-height R sin θ + h cos θ (its support along e_z) and radius max_{|s| ≤ sin θ} R√(1 − s²) +
 h|s| (its largest support in a horizontal direction), θ the tilt of a from the vertical. Level,
-this is the cylinder itself; at the 0.03° attitude error of the report's flights the enclosure
-adds 0.3 mm. Clearances of the oriented shape are the exact clearances of that enclosure.
+this is the cylinder itself; at the attitude errors of the report's flights (at most 0.13°) the
+enclosure adds at most 1.4 mm in height. Clearances of the oriented shape are the exact
+clearances of that enclosure.
 
 **Gradients.** :meth:`Room.distance_gradients` returns, with each clearance, its gradient with
 respect to the centre (the unit normal of the nearest point of the obstacle inflated by the

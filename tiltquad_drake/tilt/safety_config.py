@@ -14,8 +14,8 @@ from tiltquad_drake.tilt.room import (
 VEHICLE_SHAPES = ("reference", "physical")
 PHYSICAL_HALF_HEIGHT_M = 0.06
 """Half-height of the ``physical`` airframe (m): 0.12 m in all. A rotor disc of radius ρ = 0.14 m
-tilted 25° about its arm spans ±0.14 sin 25° = ±0.059 m vertically; the flights here tilt the
-rotors by at most 21° from the thrust-up hover orientation (docs/corrections.md, R9)."""
+tilted 25° about its arm spans ±0.14 sin 25° = ±0.059 m vertically; the rotors tilt further only
+in short force bursts (docs/corrections.md, R9)."""
 
 
 class VehicleShape(NamedTuple):
