@@ -6,6 +6,7 @@ oriented shape's enclosure against points sampled on the tilted cylinder; the ba
 the geometry of the plan they return; and the closed loop through the window.
 """
 
+import re
 import warnings
 from pathlib import Path
 
@@ -322,3 +323,50 @@ def test_without_rows_the_physical_airframe_hits_wall_2():
         warnings.simplefilter("ignore")
         _, _, facts = simulate_tilt(scenario, duration_s=3.0)
     assert facts["collision"] is not None and facts["collision"]["obstacle"] == "wall_2"
+
+
+# ---- configuration and the planner's note --------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "match"),
+    [
+        ("nearest", 0, "obstacles.nearest"),
+        ("nearest", 15, "obstacles.nearest"),
+        ("margin_m", -0.01, "obstacles.margin_m"),
+        ("slack_weight", 0.0, "obstacles.slack_weight"),
+        ("activation_distance_m", 0.0, "obstacles.activation_distance_m"),
+        ("enabled", "yes", "obstacles.enabled"),
+    ],
+)
+def test_bad_obstacle_settings_name_the_field(field, value, match):
+    from tiltquad_drake.core.errors import ConfigError
+    from tiltquad_drake.tilt.control.config import ObstacleConfig
+
+    with pytest.raises(ConfigError, match=match):
+        ObstacleConfig(**{field: value})
+
+
+def test_bad_vehicle_shape_names_the_choices():
+    from tiltquad_drake.core.errors import ConfigError
+
+    with pytest.raises(
+        ConfigError, match=r"vehicle_shape must be one of \['reference', 'physical'\]"
+    ):
+        SafetyConfig(vehicle_shape="sphere")
+
+
+@pytest.mark.parametrize(("rows", "says"), [(True, "are on (margin 3 cm)"), (False, "are off")])
+def test_the_planner_warning_says_whether_the_rows_are_on(rows, says):
+    from tiltquad_drake.tilt.room import ClearanceWarning
+    from tiltquad_drake.tilt.systems.planner import PlannerParams, WaypointPlanner
+
+    with pytest.warns(ClearanceWarning, match=re.escape(f"obstacle constraints {says}")):
+        WaypointPlanner(PlannerParams(), obstacle_constraints=rows)
+
+
+def test_the_physical_shape_is_the_airframe_at_the_report_size():
+    shape = SafetyConfig(vehicle_shape="physical").shape(PARAMS.arm_length_m, PARAMS.rotor_radius_m)
+    assert shape == VehicleShape("physical", 0.45 + 0.14, 0.06, True)
+    reference = SafetyConfig().shape(PARAMS.arm_length_m, PARAMS.rotor_radius_m)
+    assert reference == VehicleShape("reference", 0.28, 0.05, False)
