@@ -17,7 +17,12 @@ process should after building its diagram) leaves the collector only new objects
 the loop (after setup) under tracemalloc. The solver needs no BLAS (numba loops);
 ``--blas-threads N`` sets OPENBLAS_NUM_THREADS before NumPy is imported, to check that.
 
+``--obstacles reference|physical`` turns the OCP's obstacle rows on for that vehicle shape
+(``nmpc.obstacles``): the report's path then binds rows at the sill (and, for the physical
+airframe, at wall 2's end and over the floor); ``min_clearance_m`` is the shape's.
+
     python benchmarks/bench_rti.py [--steps 1000] [--backends condensed,osqp,clarabel]
+                                   [--obstacles off|reference|physical]
 """
 
 from __future__ import annotations
@@ -49,6 +54,8 @@ from tiltquad_drake.tilt.control.model import rk4_step  # noqa: E402
 from tiltquad_drake.tilt.control.ocp import initial_plan, shift_plan  # noqa: E402
 from tiltquad_drake.tilt.control.rti_solver import RtiSolver  # noqa: E402
 from tiltquad_drake.tilt.params import TiltQuadParams  # noqa: E402
+from tiltquad_drake.tilt.room import DEFAULT_ROOM, oriented_extent  # noqa: E402
+from tiltquad_drake.tilt.safety_config import SafetyConfig  # noqa: E402
 
 NOISE_SIGMA_N = 0.2
 Reference = Callable[[np.ndarray], np.ndarray]  # times (n,) -> states (n, 13)
@@ -86,11 +93,18 @@ def floor_dip() -> tuple[Reference, np.ndarray]:
 SEQUENCES = {"report_path": report_path, "floor_dip": floor_dip}
 
 
-def fly(backend: str, sequence: str, steps: int, freeze: bool = True) -> dict[str, object]:
+def fly(
+    backend: str, sequence: str, steps: int, freeze: bool = True, obstacles: str = "off"
+) -> dict[str, object]:
     """Closed loop of ``steps`` controller steps; per-step solve times and outcomes."""
     params = TiltQuadParams()
     config = NmpcConfig(solver="rti", rti_qp_solver=backend)
-    solver = RtiSolver(config, params)
+    shape = None
+    if obstacles != "off":
+        config.obstacles.enabled = True
+        safety = SafetyConfig(vehicle_shape=obstacles)
+        shape = safety.shape(params.arm_length_m, params.rotor_radius_m)
+    solver = RtiSolver(config, params, shape=shape)
     model = solver.data.model
     rng = np.random.default_rng(0)
     reference, x = SEQUENCES[sequence]()
@@ -105,7 +119,7 @@ def fly(backend: str, sequence: str, steps: int, freeze: bool = True) -> dict[st
     if freeze:
         gc.collect()
         gc.freeze()
-    times, errors, floor = np.empty(steps), np.empty(steps), np.inf
+    times, errors, floor, clearance = np.empty(steps), np.empty(steps), np.inf, np.inf
     for k in range(steps):
         refs = reference(k * Ts + offsets)
         t0 = time.perf_counter()
@@ -124,17 +138,25 @@ def fly(backend: str, sequence: str, steps: int, freeze: bool = True) -> dict[st
         u_prev = u
         errors[k] = np.linalg.norm(x[:3] - reference(np.array([(k + 1) * Ts]))[0, :3])
         floor = min(floor, x[2])
-    return {
+        if shape is not None:
+            r, h = (shape.radius_m, shape.half_height_m)
+            if shape.oriented:
+                r, h = (float(v) for v in oriented_extent(r, h, x[6:10]))
+            clearance = min(clearance, float(DEFAULT_ROOM.distances(x[:3], r, h).min()))
+    result = {
         "times": times,
         "paths": dict(solver.path_counts),
         "rms_position_error_m": float(np.sqrt(np.mean(errors**2))),
         "min_height_m": float(floor),
     }
+    if shape is not None:
+        result["min_clearance_m"] = clearance
+    return result
 
 
-def peak_memory_kib(backend: str, sequence: str, steps: int) -> float:
+def peak_memory_kib(backend: str, sequence: str, steps: int, obstacles: str = "off") -> float:
     tracemalloc.start()
-    fly(backend, sequence, steps)
+    fly(backend, sequence, steps, obstacles=obstacles)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     return peak / 1024.0
@@ -148,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--memory-steps", type=int, default=200, help="steps of the memory pass")
     parser.add_argument("--blas-threads", type=int, default=None, help="see module docstring")
     parser.add_argument("--no-gc-freeze", action="store_true", help="see module docstring")
+    parser.add_argument("--obstacles", choices=("off", "reference", "physical"), default="off")
     args = parser.parse_args(argv)
     out: dict[str, object] = {
         "machine": {
@@ -161,17 +184,22 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python benchmarks/bench_rti.py "
         + " ".join(sys.argv[1:] if argv is None else argv),
         "steps": args.steps,
+        "obstacles": args.obstacles,
         "results": {},
     }
     for sequence in args.sequences.split(","):
         for backend in args.backends.split(","):
-            run = fly(backend, sequence, args.steps, freeze=not args.no_gc_freeze)
+            run = fly(
+                backend, sequence, args.steps, not args.no_gc_freeze, obstacles=args.obstacles
+            )
             ms = run.pop("times") * 1e3
             run.update(
                 median_ms=round(float(np.median(ms)), 4),
                 p95_ms=round(float(np.percentile(ms, 95)), 4),
                 max_ms=round(float(ms.max()), 4),
-                peak_memory_kib=round(peak_memory_kib(backend, sequence, args.memory_steps), 1),
+                peak_memory_kib=round(
+                    peak_memory_kib(backend, sequence, args.memory_steps, args.obstacles), 1
+                ),
             )
             out["results"][f"{sequence}/{backend}"] = run
     out["machine"]["load_average_after"] = [round(v, 2) for v in os.getloadavg()]
