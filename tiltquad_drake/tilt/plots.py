@@ -155,6 +155,10 @@ def tilt_figures(log: dict[str, np.ndarray], title: str) -> dict[str, Figure]:
     for ax in axes:
         ax.legend(loc="best", fontsize=plotting.LEGEND_FONTSIZE)
     figs["actuators.png"] = fig
+    if "estimation_error" in log:  # estimation mode ekf: the filter's figures
+        from tiltquad_drake.tilt.estimation_plots import estimation_figures
+
+        figs.update(estimation_figures(log, title))
     return figs
 
 

@@ -22,6 +22,7 @@ from tiltquad_drake.core.validation import (
     require_positive,
 )
 from tiltquad_drake.tilt.control.config import NmpcConfig
+from tiltquad_drake.tilt.estimation_config import EstimationConfig
 from tiltquad_drake.tilt.params import TiltQuadParams
 from tiltquad_drake.tilt.safety_config import SafetyConfig
 from tiltquad_drake.tilt.systems.disturbance_observer import ObserverConfig
@@ -129,6 +130,8 @@ class TiltScenario:
     mismatch: MismatchConfig = dataclasses.field(default_factory=MismatchConfig)
     sensor_noise: SensorNoiseConfig = dataclasses.field(default_factory=SensorNoiseConfig)
     disturbance_observer: ObserverConfig = dataclasses.field(default_factory=ObserverConfig)
+    # What state the NMPC flies on: truth | noisy | ekf (docs/formats.md#estimation).
+    estimation: EstimationConfig = dataclasses.field(default_factory=EstimationConfig)
     # Initial position (m); None = the first waypoint. Initial attitude is identity, rest zero.
     initial_position_m: list[float] | None = None
     # True: a constant hover wrench instead of the NMPC (the open-loop demo).
@@ -145,6 +148,7 @@ class TiltScenario:
     def validate(self) -> Self:
         if self.initial_position_m is not None:
             require_length("initial_position_m", self.initial_position_m, 3)
+        self._check_estimation()
         if isinstance(self.nmpc.horizon, int):
             require_at_most(
                 "nmpc.horizon", self.nmpc.horizon, MAX_NMPC_HORIZON,
@@ -194,3 +198,30 @@ class TiltScenario:
                     f"it by {-clear.distance_m:.3f} m); move the waypoint, or set "
                     "planner.fly_into_obstacles: true to fly into it on purpose"
                 )
+
+    @property
+    def estimation_mode(self) -> str:
+        """The mode that runs: ``estimation.mode``, except that a ``sensor_noise`` σ > 0 with
+        the default ``truth`` is the older spelling of ``noisy`` (the same diagram, same log)."""
+        mode = self.estimation.mode
+        return "noisy" if mode == "truth" and self.sensor_noise.enabled else mode
+
+    def _check_estimation(self) -> None:
+        mode = self.estimation.mode
+        if mode == "noisy" and not self.sensor_noise.enabled:
+            raise ConfigError(
+                "estimation.mode 'noisy' needs a sensor_noise standard deviation > 0 (the noise "
+                "is given in tilt.sensor_noise)"
+            )
+        if mode == "ekf" and self.sensor_noise.enabled:
+            raise ConfigError(
+                "estimation.mode 'ekf' takes its noise from estimation.imu and "
+                "estimation.motion_capture: set every tilt.sensor_noise standard deviation to 0"
+            )
+        if mode == "ekf" and self.open_loop:
+            raise ConfigError("estimation.mode 'ekf' needs the NMPC: open_loop must be false")
+        if mode == "ekf" and self.disturbance_observer.enabled:
+            raise ConfigError(
+                "estimation.mode 'ekf' estimates and cancels the external force itself: "
+                "disturbance_observer.enabled must be false"
+            )

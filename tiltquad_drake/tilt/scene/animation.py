@@ -3,7 +3,8 @@ replay.html.
 
 Signals used: ``time``, ``state`` (p, q), ``tilt_angles`` (α_i), ``safety`` (column 0 the
 collision-cylinder clearance, column 1 the near-surface flag), ``reference`` (path line) and,
-for the HUD, ``solver_stats`` (column 1 the status code). ``meta`` may give ``waypoints``,
+for the HUD, ``solver_stats`` (column 1 the status code); an ``ekf`` run's ``estimated_state``
+(p̂, q̂) poses a translucent ghost drone. ``meta`` may give ``waypoints``,
 ``arm_length_m``, ``rotor_radius_m`` and ``collision`` ({"time", "obstacle"} or null).
 
 Frame rate: one frame per log sample by default (the controller period, 40 frames/s for
@@ -102,6 +103,8 @@ def record_log(
     state, tilt, safety = signals["state"], signals["tilt_angles"], signals["safety"]
     reference = signals.get("reference")
     scene.build(None if reference is None else reference[:, 0:3], _waypoints(meta))
+    estimate = signals.get("estimated_state")  # an ekf run: the estimated pose as a ghost
+    ghost_rotors = scene.add_ghost() if estimate is not None else []
     schedule = frame_schedule(signals["time"], fps)
     idx = schedule.sample_indices
     collision = find_collision(signals, meta, scene.room)
@@ -116,6 +119,10 @@ def record_log(
     for variant in scene.variant_paths:
         for j, name in enumerate(ROTOR_NAMES):
             poses[f"{variant}/{name}"] = [frame[j] for frame in rotors]
+    if estimate is not None:
+        poses[scene.ghost_path] = [body_pose(estimate[i]) for i in idx]
+        for j, path in enumerate(ghost_rotors):
+            poses[path] = [frame[j] for frame in rotors]
     record_transforms(scene.meshcat, schedule, poses)
     if plan:
         record_prediction(scene.meshcat, scene.prefix, signals, schedule)

@@ -14,6 +14,8 @@ Meshcat paths, all under ``prefix`` (default ``/tiltquad``):
 ``collision/marker``                   red sphere where the run collided (hidden until then)
 ``collision/obstacle``                 translucent red copy of the obstacle hit
 ``trail``                              the flown path
+``estimate``                           the estimated pose (an ``ekf`` run's log): a translucent
+                                       copy of the drone, ``body``, ``arm_1..4``, ``rotor_1..4``
 =====================================  ========================================================
 
 Two drones rather than a colour change: see :mod:`tiltquad_drake.viz.recording` (Drake's
@@ -42,6 +44,8 @@ from tiltquad_drake.viz.drone_model import ROTOR_NAMES, DroneLook, add_drone, ro
 ALERT_RGBA = (0.9, 0.08, 0.08, 1.0)
 """Colour of the drone while the near-surface flag is set."""
 TRAIL_RGBA = (0.95, 0.45, 0.0, 1.0)
+GHOST_RGBA = (0.55, 0.2, 0.85, 0.3)
+"""Colour of the translucent drone at the estimated pose."""
 
 
 class TiltQuadScene:
@@ -76,6 +80,7 @@ class TiltQuadScene:
         self.collision_marker_path = f"{p}/collision/marker"
         self.collision_obstacle_path = f"{p}/collision/obstacle"
         self.trail_path = f"{p}/trail"
+        self.ghost_path = f"{p}/estimate"
 
     def rotor_paths(self) -> list[str]:
         """Every rotor node of both drone variants (tilt transforms go here)."""
@@ -156,6 +161,26 @@ class TiltQuadScene:
         """Show (or hide) the collision marks created by :meth:`add_collision`."""
         for path in self.collision_paths():
             self.meshcat.SetProperty(path, "visible", visible, time_in_recording)
+
+    def add_ghost(self) -> list[str]:
+        """Create the translucent drone of the estimated pose at ``estimate`` (replacing any
+        earlier one); move it with :meth:`show_ghost`. Returns its rotor paths."""
+        self.meshcat.Delete(self.ghost_path)
+        add_drone(self.meshcat, self.ghost_path, self.look.tinted(GHOST_RGBA))
+        return [f"{self.ghost_path}/{r}" for r in ROTOR_NAMES]
+
+    def show_ghost(
+        self,
+        X_WB: RigidTransform,
+        tilt_angles_rad: Sequence[float] | np.ndarray,
+        time_in_recording: float | None = None,
+    ) -> None:
+        """Pose the estimated-pose drone and tilt its rotors (rad) like the true one's."""
+        mc = self.meshcat
+        mc.SetTransform(self.ghost_path, X_WB, time_in_recording)
+        rotors = rotor_transforms(tilt_angles_rad, self.look.arm_length_m)
+        for name, X in zip(ROTOR_NAMES, rotors, strict=True):
+            mc.SetTransform(f"{self.ghost_path}/{name}", X, time_in_recording)
 
     def set_trail(self, points_m: np.ndarray, name: str = "") -> str | None:
         """Draw the flown path (N × 3, m) as a line at ``trail`` (or ``trail/<name>``)."""

@@ -36,9 +36,14 @@ def play_live(
     if collision is not None:
         scene.add_collision(collision.point_m, collision.obstacle)
     time_s, state = signals["time"], signals["state"]
+    estimate = signals.get("estimated_state")  # an ekf run: the estimated pose as a ghost
+    if estimate is not None:
+        scene.add_ghost()
     shown = 0
     for i in paced_samples(time_s, speed, fps, clock, sleep):
         scene.show(body_pose(state[i]), signals["tilt_angles"][i], signals["safety"][i, 1] > 0.5)
+        if estimate is not None:
+            scene.show_ghost(body_pose(estimate[i]), signals["tilt_angles"][i])
         scene.set_trail(state[: i + 1 : 4, 0:3])
         if collision is not None and i >= collision.index:
             scene.show_collision(True)
