@@ -69,6 +69,11 @@ CAMPAIGN_COLUMNS = CampaignColumns(
         "obstacle_slack_steps": ("m", "obstacle_slack_steps"),
         "obstacle_slack_steps_after_1s": ("m", "obstacle_slack_steps_after_1s"),
         "obstacle_binding_steps": ("m", "obstacle_binding_steps"),
+        # Estimation mode ekf only (empty otherwise): the filter's consistency and accuracy.
+        "nees_mean": ("m", "nees_mean"),
+        "estimation_error_rms_position_m": ("m", "estimation_error_rms.position"),
+        "estimation_error_rms_attitude_rad": ("m", "estimation_error_rms.attitude"),
+        "fixes_rejected": ("m", "fixes_rejected"),
         "solver_failures": ("m", "solver_failures"),
         "solver_nonsuccess_samples": ("m", "solver_nonsuccess_samples"),
         "solve_time_median_ms": ("m", "solve_time_ms.median"),

@@ -75,9 +75,17 @@ def simulate_tilt(
     built = build_tilt_diagram(tilt, seed=scenario.random_seed, room=room, **build_options)
     collision: dict[str, Any] | None = None
     safety_port = built.safety.GetOutputPort("safety")
+    # Estimation mode ekf: the IMU's samples make the integrator step every 2.5 ms. The room
+    # is checked on the controller's grid, as often as a truth-fed run's steps are (25 ms),
+    # not at all ten steps (the check costs more than a step of the plant).
+    grid_s = tilt.nmpc.sample_period_s if tilt.estimation_mode == "ekf" else None
 
     def stop(context: Any) -> str | None:
         nonlocal collision
+        if grid_s is not None:
+            u = context.get_time() / grid_s
+            if abs(u - round(u)) > 1e-6:
+                return None
         clearance = safety_port.Eval(built.safety.GetMyContextFromRoot(context))[CLEARANCE]
         if clearance > 0.0 or collision is not None:  # the first contact is recorded either way
             return None
