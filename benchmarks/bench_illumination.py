@@ -31,7 +31,11 @@ import numpy as np  # noqa: E402
 
 from tiltquad_drake.core.simulation import make_simulator  # noqa: E402
 from tiltquad_drake.illumination.control.linear_model import ModelCache  # noqa: E402
-from tiltquad_drake.illumination.control.mpc import TIMING_FIELDS, make_qp  # noqa: E402
+from tiltquad_drake.illumination.control.mpc import (  # noqa: E402
+    TIMING_FIELDS,
+    input_map,
+    make_qp,
+)
 from tiltquad_drake.illumination.diagram import build_illumination_diagram  # noqa: E402
 from tiltquad_drake.illumination.run import collect_log  # noqa: E402
 from tiltquad_drake.vehicles import load_scenario  # noqa: E402
@@ -51,7 +55,8 @@ def stats_ms(values_s) -> dict:
 
 def replay(config, recorded) -> dict:
     """Re-solve every recorded QP warm and cold, termination checked every iteration."""
-    qp = make_qp(config.mpc, soft=False, check_termination=1)
+    rows = input_map(config.quadrotor, config.mpc)
+    qp = make_qp(config.mpc, soft=False, check_termination=1, input_rows=rows)
     out = {}
     for label in ("warm", "cold"):
         iters, times, sols = [], [], []
@@ -75,7 +80,9 @@ def replay(config, recorded) -> dict:
 def accuracy(config, recorded) -> dict:
     """First applied increment at the controller's eps against a 1e-9 solve of the same QP."""
     tight = dataclasses.replace(config.mpc, osqp_eps=1e-9, osqp_max_iter=20000)
-    qp, loose = make_qp(tight, soft=False), make_qp(config.mpc, soft=False)
+    rows = input_map(config.quadrotor, config.mpc)
+    qp = make_qp(tight, soft=False, input_rows=rows)
+    loose = make_qp(config.mpc, soft=False, input_rows=rows)
     errors, unsolved = [], 0
     for args in recorded:
         ref, sol = qp.solve(*args), loose.solve(*args)

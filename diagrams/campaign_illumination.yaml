@@ -6,12 +6,14 @@
 campaign: illumination
 description: >-
   Constrained illumination tracking (diagrams/illumination_constrained.yaml): start offsets of
-  ±4 m horizontally and −1.5/+1 m in height, car speeds 2–8 m/s, curved roads, and the three
+  ±4 m horizontally and −1.5/+0.5 m in height, car speeds 2–8 m/s, curved roads, and the three
   constraint modes. Success = the run completed (no ground contact, finite state).
 scenario: illumination_constrained.yaml
 groups:
   - name: initial_offsets                 # 27: crossed offsets of the start position
-    initial_offset_m: {dx_m: [-4.0, 0.0, 4.0], dy_m: [-4.0, 0.0, 4.0], dz_m: [-1.5, 0.0, 1.0]}
+    # +0.5 m at most: level at 5.5 m the footprint's far edge gets 240 lx < E0, a start that
+    # already violates the constraint (the scenario check rejects it)
+    initial_offset_m: {dx_m: [-4.0, 0.0, 4.0], dy_m: [-4.0, 0.0, 4.0], dz_m: [-1.5, 0.0, 0.5]}
   - name: road_speed                      # 7
     values: {illumination.road.speed_m_s: [2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]}
   - name: road_curvature                  # 3: gentle left, a straight then a tight left, right

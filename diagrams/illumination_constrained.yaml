@@ -16,8 +16,10 @@ illumination:
     thrust_coefficient_n_s2: 3.1e-5      # b
     drag_coefficient_n_m_s2: 7.5e-6      # d, as printed (d/b = 0.24 m, see params.py)
     linear_drag_kg_s: [0.25, 0.25, 0.25] # not in the paper: chosen here (docs/sources.md)
-    attitude_kinematics: paper           # Euler rates = body rates, as the paper's model
+    attitude_kinematics: exact           # ZYX Euler-rate kinematics (paper: rates = body rates)
     gyroscopic_sign: physical            # the paper's sign contradicts its yaw mix
+    max_thrust_n: 47.32                  # paper's u_max[0]: each rotor's w^2 in [0, 381613]
+    rotor_limits: true                   # the plant gets what the rotors can produce
   lamp:
     half_angle_deg: 6.0                  # beam angle alpha
     intensity_cd: 10000.0                # I0
@@ -49,6 +51,7 @@ illumination:
     u_min: [-47.32, -23.66, -23.66, -11.83]
     input_bounds_about_hover: true
     min_thrust_n: 0.0
+    input_limits: rotors                 # the rotors' w^2 limits as well as the box above
     constraint_margin: 0.05
     soft_constraints: true
     slack_weight: 10000.0

@@ -4,13 +4,14 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.math import RollPitchYaw
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.illumination.beam import (
     beam_axis_world,
-    height_margin_and_gradient,
+    edge_margin_and_gradient,
+    far_edge_and_jacobian,
     lit_ellipse,
-    spot_and_jacobian,
 )
 from tiltquad_drake.illumination.params import LampParams
 from tiltquad_drake.illumination.systems.lamp import Lamp
@@ -26,7 +27,15 @@ def evaluate(tilt_deg, state, vehicle_pose=(0.0, 0.0, 0.0, 0.0)):
     lamp.GetInputPort("vehicle_pose").FixValue(ctx, list(vehicle_pose))
     return {
         name: lamp.GetOutputPort(name).Eval(ctx)
-        for name in ("spot", "spot_offset", "illuminance", "off_nadir_angle", "lit_ellipse")
+        for name in (
+            "spot",
+            "spot_offset",
+            "illuminance",
+            "off_nadir_angle",
+            "lit_ellipse",
+            "illuminance_edge",
+            "far_edge",
+        )
     }
 
 
@@ -98,22 +107,124 @@ def test_ellipse_contains_the_cone_edge():
         assert (along / a) ** 2 + (across / b) ** 2 == pytest.approx(1.0, abs=1e-9)
 
 
-def test_jacobians_match_finite_differences():
+def _footprint_by_rays(state, tilt_deg, half_angle_deg=6.0, n=20001):
+    """Brute force, independent of beam.py: Drake's roll-pitch-yaw rotation of the body beam
+    axis, n rays on the cone's boundary, each ray's ground point and illuminance
+    E = I0 cos ϑ / d² (ϑ from nadir, d the ray length). Returns (min E, the boundary point
+    farthest from the point under the lamp)."""
+    beta, alpha = math.radians(tilt_deg), math.radians(half_angle_deg)
+    R = RollPitchYaw(state[6], state[8], state[10]).ToRotationMatrix().matrix()
+    axis = R @ np.array([math.sin(beta), 0.0, -math.cos(beta)])
+    u = np.cross(axis, [0.3, 0.5, 0.8])
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    phase = np.linspace(0.0, 2 * math.pi, n)
+    rays = math.cos(alpha) * axis + math.sin(alpha) * (
+        np.cos(phase)[:, None] * u + np.sin(phase)[:, None] * v
+    )
+    h = state[4]
+    down = -rays[:, 2]
+    d = h / down
+    ground = state[[0, 2]] + d[:, None] * rays[:, :2]
+    E = I0 * down / d**2
+    far = ground[np.argmax(np.linalg.norm(ground - state[[0, 2]], axis=1))]
+    return float(E.min()), far
+
+
+FOOTPRINT_STATES = [
+    (20.0, [1.0, 0, 2.0, 0, 4.5, 0, 0.3, 0, -0.2, 0, 1.1, 0]),
+    (20.0, [-3.0, 0, 0.5, 0, 5.0, 0, -0.5, 0, 0.4, 0, -2.5, 0]),
+    (0.0, [0.0, 0, 0.0, 0, 3.0, 0, 0.1, 0, 0.05, 0, 0.0, 0]),  # axis 6.4° off nadir
+    (20.0, [2.0, 0, -1.0, 0, 6.0, 0, 0.9, 0, 0.2, 0, 3.0, 0]),  # 57° roll
+]
+
+
+@pytest.mark.parametrize("tilt_deg, state", FOOTPRINT_STATES)
+def test_footprint_edge_and_far_edge_match_a_brute_force_over_the_cone(tilt_deg, state):
+    # E_edge = I0 cos³(γ + α)/h² is the lowest illuminance over the lit footprint's boundary,
+    # and the far edge is its boundary point farthest from the point under the lamp.
+    state = np.array(state, dtype=float)
+    out = evaluate(tilt_deg, state)
+    e_min, far = _footprint_by_rays(state, tilt_deg)
+    # 20001 rays: the sampled minimum lies above the true one by at most 1.7e-9 relative, the
+    # sampled far point within 9.2e-5 m of the true one (measured over these four states).
+    assert out["illuminance_edge"][0] == pytest.approx(e_min, rel=1e-8)
+    assert out["illuminance_edge"][0] <= e_min
+    np.testing.assert_allclose(out["far_edge"][:2], far, atol=3e-4)
+    assert out["far_edge"][2] == 0.0
+    # and the spot (the beam axis) is brighter than the footprint's edge
+    assert out["illuminance"][0] > out["illuminance_edge"][0]
+
+
+def test_level_hover_footprint_by_hand():
+    # 20° lamp, level at 5 m: the far edge ray is 26° from nadir, 5 tan 26° = 2.439 m ahead.
+    out = evaluate(20.0, hover_state([0.0, 0.0, 5.0], 0.0))
+    assert out["illuminance_edge"][0] == pytest.approx(400 * math.cos(math.radians(26)) ** 3)
+    np.testing.assert_allclose(out["far_edge"], [5 * math.tan(math.radians(26)), 0, 0], atol=1e-12)
+    # straight down the footprint is a circle; its edge is at α = 6° from nadir
+    out = evaluate(0.0, hover_state([1.0, 2.0, 5.0], 0.4))
+    assert out["illuminance_edge"][0] == pytest.approx(400 * math.cos(math.radians(6)) ** 3)
+    assert np.hypot(*(out["far_edge"][:2] - [1.0, 2.0])) == pytest.approx(
+        5 * math.tan(math.radians(6))
+    )
+
+
+def test_footprint_edge_past_the_horizon_stays_finite():
+    x = hover_state([0.0, 0.0, 5.0])
+    x[6] = math.radians(82)  # axis 82° off nadir: the far edge ray (88°) misses the ground
+    out = evaluate(0.0, x)
+    assert out["illuminance_edge"][0] == 0.0 and out["illuminance"][0] > 0.0
+    assert np.all(np.isfinite(out["far_edge"]))
+    assert np.hypot(*out["far_edge"][:2]) == pytest.approx(5 * math.tan(math.radians(85)))
+
+
+def test_footprint_jacobians_match_finite_differences():
     rng = np.random.default_rng(1)
-    states = hover_state([1, 2, 4.5], 0.8) + rng.normal(size=(3, 12)) * 0.3
-    tilt = math.radians(20)
-    spot, jac = spot_and_jacobian(states, tilt)
-    g, grad = height_margin_and_gradient(states, I0, 250.0, tilt)
+    states = hover_state([1, 2, 4.5], 0.8) + rng.normal(size=(6, 12)) * 0.3
+    tilt, alpha = math.radians(20), math.radians(6)
+    far, jac = far_edge_and_jacobian(states, tilt, alpha)
+    g, grad = edge_margin_and_gradient(states, I0, 250.0, tilt, alpha)
     h = 1e-6
     for j in range(12):
         e = np.zeros(12)
         e[j] = h
-        sp, _ = spot_and_jacobian(states + e, tilt)
-        sm, _ = spot_and_jacobian(states - e, tilt)
-        np.testing.assert_allclose(jac[:, :, j], (sp - sm) / (2 * h), atol=1e-6)
-        gp, _ = height_margin_and_gradient(states + e, I0, 250.0, tilt)
-        gm, _ = height_margin_and_gradient(states - e, I0, 250.0, tilt)
-        np.testing.assert_allclose(grad[:, j], (gp - gm) / (2 * h), atol=1e-6)
+        fp, _ = far_edge_and_jacobian(states + e, tilt, alpha)
+        fm, _ = far_edge_and_jacobian(states - e, tilt, alpha)
+        # measured 1.2e-9 (entries up to 12.7 m/rad)
+        np.testing.assert_allclose(jac[:, :, j], (fp - fm) / (2 * h), atol=1e-7)
+        gp, _ = edge_margin_and_gradient(states + e, I0, 250.0, tilt, alpha)
+        gm, _ = edge_margin_and_gradient(states - e, I0, 250.0, tilt, alpha)
+        np.testing.assert_allclose(grad[:, j], (gp - gm) / (2 * h), atol=1e-7)  # measured 9e-10
+    # the margin is the footprint's height bound: g ≤ 0 exactly where the ray brute force
+    # lights the whole footprint with ≥ 250 lx
+    for state, gk in zip(states, g, strict=True):
+        assert (gk <= 0) == (_footprint_by_rays(state, 20.0, n=2001)[0] >= 250.0)
+
+
+def test_margin_linearisation_error_is_second_order():
+    # The rows of the MPC are g(x̄) + ∇g(x̄)·δ; the error against the exact g(x̄ + δ) must
+    # shrink four-fold when δ halves (a wrong gradient leaves a first-order error).
+    tilt, alpha = math.radians(20), math.radians(6)
+    x_bar = hover_state([0.0, 0.0, 5.0], 1.2)
+    x_bar[[6, 8]] = [0.2, -0.1]
+    rng = np.random.default_rng(5)
+    direction = rng.normal(size=12)
+    g0, grad = edge_margin_and_gradient(x_bar[None], I0, 250.0, tilt, alpha)
+    f0, jac = far_edge_and_jacobian(x_bar[None], tilt, alpha)
+    errors = []
+    for step in (0.04, 0.02, 0.01):
+        x = x_bar + step * direction
+        g, _ = edge_margin_and_gradient(x[None], I0, 250.0, tilt, alpha)
+        f, _ = far_edge_and_jacobian(x[None], tilt, alpha)
+        errors.append(
+            (
+                abs(g[0] - g0[0] - grad[0] @ (x - x_bar)),
+                np.linalg.norm(f[0] - f0[0] - jac[0] @ (x - x_bar)),
+            )
+        )
+    for coarse, fine in zip(errors[:-1], errors[1:], strict=True):
+        for e_coarse, e_fine in zip(coarse, fine, strict=True):
+            assert 3.5 < e_coarse / e_fine < 4.5  # measured 3.94–4.06
 
 
 def test_lamp_validation():

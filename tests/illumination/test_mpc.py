@@ -10,7 +10,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, LogVectorOutput
 
-from tiltquad_drake.illumination.beam import cos_off_nadir, illuminance_lx
+from tiltquad_drake.illumination.beam import (
+    cos_off_nadir,
+    edge_height_bound_m,
+    edge_illuminance_lx,
+    far_edge_and_jacobian,
+    illuminance_lx,
+)
 from tiltquad_drake.illumination.control.constraints import (
     IlluminationBoundWarning,
     exact_rows,
@@ -25,6 +31,7 @@ from tiltquad_drake.illumination.control.linear_model import (
 from tiltquad_drake.illumination.control.mpc import STATS_FIELDS, IlluminationMpc, MpcQp
 from tiltquad_drake.illumination.control.reference import follow_reference
 from tiltquad_drake.illumination.scenario import IlluminationScenario
+from tiltquad_drake.illumination.systems.rotor_mix import mixing_matrix
 
 YAW = math.pi / 2  # on the 5° grid, so the MPC's model is exactly the linear plant below
 
@@ -109,17 +116,24 @@ def test_set_point_on_the_linear_model_with_all_constraints_held(mode):
     config = IlluminationScenario()
     config.mpc.mode = mode
     config.validate()
-    logs, mpc = linear_loop(config, start(8.0, -8.0, 5.5), 6.0)
+    # 10 s: braking the 8 m approach needs nose-up pitch, which the footprint constraint limits
+    # (it overshoots by 0.98 m and is within 1 cm of the set point after 9 s)
+    logs, mpc = linear_loop(config, start(8.0, -8.0, 5.0), 10.0)
     x, u = logs["x"], logs["u"]
     np.testing.assert_allclose(x[-1, [0, 2, 4]], [0.0, 0.0, 5.0], atol=0.05)
     lo, hi = mpc.input_bounds
     assert np.all(u >= lo - 1e-9) and np.all(u <= hi + 1e-9)
-    E = illuminance_lx(1e4, cos_off_nadir(x[:, 6], x[:, 8], config.lamp.mounting_tilt_rad), x[:, 4])
+    w = np.linalg.solve(mixing_matrix(config.quadrotor), u.T).T  # every rotor within its range
+    assert np.all(w >= -1e-9) and np.all(
+        w <= config.quadrotor.max_rotor_speed_squared * (1 + 1e-12)
+    )
+    cos_gamma = cos_off_nadir(x[:, 6], x[:, 8], config.lamp.mounting_tilt_rad)
+    E = edge_illuminance_lx(1e4, cos_gamma, x[:, 4], config.lamp.half_angle_rad)
     if mode == "exact":
         assert E.min() >= 250.0  # held on every sample of the trajectory
-        assert E.min() < 1.1 * 250.0  # and it was active: the test is not vacuous
+        assert E.min() < 1.1 * 250.0  # and it was active (measured 262.49 = E0 + 5 %)
     else:
-        assert E.min() < 250.0  # the same manoeuvre without constraints breaks it
+        assert E.min() < 250.0  # the same manoeuvre without constraints breaks it (223 lx)
     assert logs["stats"][1:, STATS_FIELDS.index("failures")].max() == 0
 
 
@@ -156,7 +170,23 @@ def test_printed_height_bound_is_unsafe():
     assert illuminance_lx(1e4, 1.0, bounds.height_max_m) == pytest.approx(247.3, abs=0.1)
 
 
-def test_exact_rows_reproduce_the_constraint_at_the_linearization_point():
+def _exact_families(x, vehicle_xy, config):
+    """The three constraint functions of mode exact at states x (P×12), each ≤ 0 when met:
+    the footprint margin h − sqrt(I0/E0)·cos^{3/2}(γ + α), the far edge's distance beyond
+    ld_max, and the cap h − sqrt(I0/E0)·cos^{3/2}α (from the Lamp-tested beam functions)."""
+    tilt, alpha = config.lamp.mounting_tilt_rad, config.lamp.half_angle_rad
+    bound = edge_height_bound_m(1e4, 250.0, cos_off_nadir(x[:, 6], x[:, 8], tilt), alpha)
+    far, _ = far_edge_and_jacobian(x, tilt, alpha)
+    return np.concatenate(
+        [
+            x[:, 4] - bound,
+            np.linalg.norm(far - vehicle_xy, axis=1) - 20.0,
+            x[:, 4] - math.sqrt(40.0) * math.cos(alpha) ** 1.5,
+        ]
+    )
+
+
+def test_exact_rows_are_the_first_order_expansion_of_the_footprint_constraints():
     config = IlluminationScenario()
     cache = ModelCache(config.quadrotor, 0.05, 4, 2, math.radians(5))
     model = cache.get(0.0)
@@ -164,13 +194,27 @@ def test_exact_rows_reproduce_the_constraint_at_the_linearization_point():
     x0 = start(1.0, -2.0, 5.5) + rng.normal(size=12) * 0.05
     du = rng.normal(size=8) * 0.05
     x_bar = (model.Phi @ x0 + model.Theta @ du).reshape(4, 12)
-    vehicle = np.zeros((4, 2))
+    vehicle = np.array([[3.0, -1.0]] * 4)
     rows, ub = exact_rows(
         model.Theta.reshape(4, 12, -1), x_bar, du, vehicle, np.zeros(4),
-        intensity_cd=1e4, min_lx=250.0, max_distance_m=20.0, tilt_rad=config.lamp.mounting_tilt_rad,
+        intensity_cd=1e4, min_lx=250.0, max_distance_m=20.0,
+        tilt_rad=config.lamp.mounting_tilt_rad, half_angle_rad=config.lamp.half_angle_rad,
     )  # fmt: skip
-    height_bound = math.sqrt(40) * cos_off_nadir(x_bar[:, 6], x_bar[:, 8], 0.349066) ** 1.5
-    np.testing.assert_allclose(rows[:4] @ du - ub[:4], x_bar[:, 4] - height_bound, atol=1e-4)
+    # At the linearisation point the rows are the constraints themselves (measured 2.7e-15) …
+    np.testing.assert_allclose(rows @ du - ub, _exact_families(x_bar, vehicle, config), atol=1e-13)
+    # … and elsewhere they miss them by a second-order error: a quarter when the step halves
+    # (measured ratios 4.07, 4.04; the states move by up to 0.68 m and 0.17 rad).
+    direction = rng.normal(size=8)
+    misses = []
+    for step in (0.04, 0.02, 0.01):
+        du_k = du + step * direction
+        x_k = (model.Phi @ x0 + model.Theta @ du_k).reshape(4, 12)
+        misses.append(np.abs(rows @ du_k - ub - _exact_families(x_k, vehicle, config))[:8].max())
+    assert 3.5 < misses[0] / misses[1] < 4.5 and 3.5 < misses[1] / misses[2] < 4.5
+    # the cap is linear in h: exact everywhere
+    np.testing.assert_allclose(
+        (rows @ du_k - ub)[8:], _exact_families(x_k, vehicle, config)[8:], atol=1e-13
+    )
 
 
 def test_qp_without_active_rows_is_the_least_squares_solution():

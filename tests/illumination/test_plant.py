@@ -8,6 +8,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.primitives import Linearize
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.illumination.control.linear_model import linearize_at_hover
 from tiltquad_drake.illumination.params import QuadrotorParams
 from tiltquad_drake.illumination.systems.plant import (
     EulerQuadrotorPlant,
@@ -17,7 +18,9 @@ from tiltquad_drake.illumination.systems.plant import (
 from tiltquad_drake.illumination.systems.rotor_mix import (
     SPIN_DIRECTIONS,
     RotorMixer,
+    RotorSaturation,
     mixing_matrix,
+    rotor_input_rows,
     rotor_speeds_squared,
 )
 
@@ -66,7 +69,8 @@ U_FLIP = np.array([1, 1, -1, -1], dtype=float)
 @pytest.mark.parametrize("seed", range(5))
 def test_matches_paper_equations_after_frame_map(seed):
     rng = np.random.default_rng(seed)
-    params = QuadrotorParams(gyroscopic_sign="paper")
+    # the paper's printed model: its gyroscopic sign and Euler rates = body rates
+    params = QuadrotorParams(gyroscopic_sign="paper", attitude_kinematics="paper")
     x = rng.normal(size=12) * [3, 2, 3, 2, 3, 1, 0.4, 1, 0.4, 1, 2, 1]
     u = params.hover_input() + rng.normal(size=4) * [2, 0.05, 0.05, 0.02]
     acc_p = paper_accelerations(FLIP * x, U_FLIP * u, params)
@@ -117,6 +121,71 @@ def test_gyroscopic_term_sign(convention):
     expected = physical if convention == "physical" else -physical
     assert d[7] == pytest.approx(expected, rel=1e-12)
     assert abs(d[7]) > 1e-4
+
+
+def test_exact_kinematics_is_the_default_and_differs_from_the_papers_at_large_angles():
+    assert P.attitude_kinematics == "exact"
+    x = hover_state([0, 0, 5])
+    x[[6, 7, 8, 9, 11]] = [math.radians(60), 0.5, math.radians(30), -0.4, 0.8]
+    u = P.hover_input() + [0, 0.1, 0.0, 0.0]
+    paper = QuadrotorParams(attitude_kinematics="paper")
+    d_exact, d_paper = xdot(x, u), xdot(x, u, paper)
+    np.testing.assert_array_equal(d_exact[:6], d_paper[:6])  # translation: the same
+    # measured 0.88 rad/s² at 60° roll and 30° pitch (the torque alone gives 4.7 rad/s²)
+    assert np.abs(d_exact[[7, 9, 11]] - d_paper[[7, 9, 11]]).max() > 0.3
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3, math.pi / 2, -2.5])
+def test_both_kinematics_have_the_same_linearisation_at_hover(yaw):
+    # The MPC's model is Drake's linearisation at hover (W = I there), so it does not depend
+    # on the plant's kinematics: it keeps the paper's small-angle form, exactly.
+    A_exact, B_exact = linearize_at_hover(P, yaw)
+    A_paper, B_paper = linearize_at_hover(QuadrotorParams(attitude_kinematics="paper"), yaw)
+    np.testing.assert_allclose(A_exact, A_paper, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(B_exact, B_paper, rtol=0, atol=1e-15)
+
+
+def _saturate(u):
+    rotors = RotorSaturation(P)
+    ctx = rotors.CreateDefaultContext()
+    rotors.GetInputPort("u_command").FixValue(ctx, u)
+    return {name: rotors.GetOutputPort(name).Eval(ctx).copy() for name in
+            ("u", "rotor_speed_squared", "saturated")}  # fmt: skip
+
+
+def test_rotor_limits_are_the_papers_thrust_limit_through_the_mix():
+    # 47.32 N with all four rotors at top speed: ω²_max = 47.32 / (4 b), 617.7 rad/s
+    assert 4 * P.thrust_coefficient_n_s2 * P.max_rotor_speed_squared == pytest.approx(47.32)
+    assert math.sqrt(P.max_rotor_speed_squared) == pytest.approx(617.75, abs=0.01)
+    out = _saturate([60.0, 0.0, 0.0, 0.0])  # more than the rotors can give
+    np.testing.assert_allclose(out["u"], [47.32, 0, 0, 0], atol=1e-12)
+    np.testing.assert_array_equal(out["saturated"], 1.0)
+    # The largest roll torque: rotor 4 at top speed, rotor 2 stopped, b l ω²_max = 5.32 N·m,
+    # a quarter of the printed 23.66 N·m (4.4 times less).
+    b, arm = P.thrust_coefficient_n_s2, P.arm_length_m
+    w = np.array([0.5, 0.0, 0.5, 1.0]) * P.max_rotor_speed_squared
+    u = mixing_matrix(P) @ w
+    assert u[1] == pytest.approx(b * arm * P.max_rotor_speed_squared) == pytest.approx(5.3235)
+    np.testing.assert_array_equal(_saturate(u)["saturated"], 0.0)  # on the boundary: allowed
+    np.testing.assert_array_equal(_saturate(u + [0, 0.01, 0, 0])["saturated"], [0, 1, 0, 1])
+
+
+def test_rotor_saturation_passes_feasible_wrenches_and_clips_each_rotor():
+    rng = np.random.default_rng(6)
+    for _ in range(50):
+        u = P.hover_input() + rng.normal(size=4) * [10.0, 2.0, 2.0, 2.0]
+        out = _saturate(u)
+        w = rotor_speeds_squared(P, u)  # independent: solve the mix, clip by hand
+        clipped = np.clip(w, 0.0, P.max_rotor_speed_squared)
+        np.testing.assert_allclose(out["rotor_speed_squared"], clipped, rtol=1e-12, atol=1e-6)
+        beyond = np.abs(clipped - w) > 1e-9 * P.max_rotor_speed_squared  # rounding is not
+        np.testing.assert_array_equal(out["saturated"], beyond.astype(float))
+        np.testing.assert_allclose(out["u"], mixing_matrix(P) @ clipped, rtol=1e-12, atol=1e-9)
+        # the MPC's rotor rows describe exactly the same set
+        inside = np.all((rotor_input_rows(P) @ u >= 0) & (rotor_input_rows(P) @ u <= 1))
+        assert inside == (not out["saturated"].any())
+        if inside:
+            np.testing.assert_array_equal(out["u"], u)
 
 
 def test_exact_kinematics_obeys_euler_equations_in_body_rates():
@@ -205,6 +274,8 @@ def test_rotor_mixer_round_trip():
         ("inertia_kg_m2", [0.1, 0.0, 0.1], r"inertia_kg_m2\[1\]"),
         ("linear_drag_kg_s", [0.1, np.nan, 0.1], "linear_drag_kg_s"),
         ("attitude_kinematics", "euler", "attitude_kinematics"),
+        ("max_thrust_n", 13.0, "max_thrust_n"),  # below the hover thrust 13.72 N
+        ("rotor_limits", "yes", "rotor_limits"),
     ],
 )
 def test_params_validation_names_the_field(field, value, match):

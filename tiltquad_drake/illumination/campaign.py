@@ -30,6 +30,8 @@ CAMPAIGN_COLUMNS = CampaignColumns(
         "simulated_time_s": ("m", "simulated_time_s"),
         "position_error_final_m": ("m", "position_error_final"),
         "illuminance_min_lx": ("m", "illuminance_min"),
+        "illuminance_edge_min_lx": ("m", "illuminance_edge_min"),
+        "spot_far_edge_max_m": ("m", "spot_far_edge_max"),
         "illumination_violation_max": ("m", "illumination_violation_max"),
         "constraint_violation_max": ("m", "constraint_violation_max"),
         "min_height_m": ("m", "min_height"),
@@ -37,6 +39,7 @@ CAMPAIGN_COLUMNS = CampaignColumns(
         "max_off_nadir_rad": ("m", "max_off_nadir"),
         "softened_steps": ("m", "softened_steps"),
         "solver_failures": ("m", "solver_failures"),
+        "rotor_saturation_steps": ("m", "rotor_saturation_steps"),
         "solve_time_median_ms": ("m", "solve_time_ms.median"),
         "solve_time_p95_ms": ("m", "solve_time_ms.p95"),
         "solve_time_max_ms": ("m", "solve_time_ms.max"),
@@ -47,7 +50,8 @@ CAMPAIGN_COLUMNS = CampaignColumns(
     },
     errors={
         "position_error_final_m": "final position error (m)",
-        "illuminance_min_lx": "min illuminance (lx)",
+        "illuminance_min_lx": "min illuminance at the spot (lx)",
+        "illuminance_edge_min_lx": "min illuminance on the lit footprint (lx)",
         "illumination_violation_max": "max illumination violation (-)",
     },
     scatter_y="position_error_final_m",
@@ -92,8 +96,8 @@ def summarize_log(log: Mapping[str, np.ndarray], timing: Mapping[str, np.ndarray
 
 
 def summary(ok_rows: list[dict[str, Any]]) -> dict[str, Any]:
-    """The share of finished runs whose illuminance/distance constraint held within 5 % (the
-    MPC's own margin) at every sample."""
+    """The share of finished runs whose footprint illuminance/distance constraint held within
+    5 % (the MPC's own margin) at every sample."""
     held = [
         r["illumination_violation_max"] <= 0.05
         for r in ok_rows

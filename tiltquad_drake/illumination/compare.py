@@ -17,6 +17,7 @@ from tiltquad_drake.core.plotting import (
     save_figures,
     top_view,
 )
+from tiltquad_drake.illumination.beam import edge_height_bound_m
 from tiltquad_drake.illumination.control.constraints import paper_bounds
 from tiltquad_drake.illumination.plots import INPUT_LABELS, column_figure
 from tiltquad_drake.illumination.run import run_illumination
@@ -36,16 +37,19 @@ ROWS = (
     ("max_roll", "max abs roll (deg)", 180 / math.pi, "{:.1f}", ""),
     ("max_off_nadir", "max beam off-nadir γ (deg)", 180 / math.pi, "{:.1f}", ""),
     ("constraint_violation_max", "mode's constraint violation (rel.)", 1.0, "{:.3g}", "0"),
-    ("illumination_violation_max", "E ≥ E0 / ld_max violation (rel.)", 1.0, "{:.3g}", ""),
-    ("illuminance_min", "min illuminance at spot (lx)", 1.0, "{:.1f}", "≥ E0 = 250"),
+    ("illumination_violation_max", "footprint E ≥ E0 / ld_max viol. (rel.)", 1.0, "{:.3g}", ""),
+    ("illuminance_min", "min illuminance at spot (lx)", 1.0, "{:.1f}", ""),
+    ("illuminance_edge_min", "min E on the lit footprint (lx)", 1.0, "{:.1f}", "≥ E0 = 250"),
     ("spot_ahead_min", "spot ahead of car, min (m)", 1.0, "{:.2f}", ""),
     ("spot_ahead_max", "spot ahead of car, max (m)", 1.0, "{:.2f}", ""),
     ("spot_ahead_final", "spot ahead of car, final (m)", 1.0, "{:.2f}", ""),
     ("spot_distance_max", "max spot–car distance (m)", 1.0, "{:.2f}", "within 12.3"),
+    ("spot_far_edge_max", "max far edge–car distance (m)", 1.0, "{:.2f}", "≤ ld_max = 20"),
     ("spot_speed_rms", "spot speed rel. car, RMS (m/s)", 1.0, "{:.2f}", "smooth"),
     ("spot_jerk_rms", "spot jerk rel. car, RMS (m/s³)", 1.0, "{:.0f}", ""),
     ("yaw_final", "final yaw (deg)", 180 / math.pi, "{:.2f}", "90"),
     ("solver_failures", "QP failures", 1.0, "{:.0f}", ""),
+    ("rotor_saturation_steps", "steps with a saturated rotor", 1.0, "{:.0f}", ""),
 )
 
 
@@ -114,12 +118,14 @@ def comparison_figures(logs: dict, configs: dict[str, IlluminationScenario]) -> 
         axes[0].plot(t, np.degrees(x.theta), label=name, **_style(k))
         line = axes[1].plot(t, x.z, label=name, **_style(k))[0]
         if configs[name].mpc.mode == "exact":
-            bound = math.sqrt(I0 / E0) * np.cos(logs[name]["off_nadir_angle"]) ** 1.5
-            axes[1].plot(t, bound, ":", color=line.get_color(), label=f"{name}: E ≥ E0 bound")
+            cos_gamma = np.cos(logs[name]["off_nadir_angle"])
+            bound = edge_height_bound_m(I0, E0, cos_gamma, configs[name].lamp.half_angle_rad)
+            axes[1].plot(t, bound, ":", color=line.get_color(), label=f"{name}: footprint bound")
     mark_level(axes[0], math.degrees(pb.pitch_max_rad), "paper θ0 (repaired)", color="m")
     axes[0].set_ylabel(axis_label("pitch θ", "deg"))
     mark_level(axes[1], pb.height_max_m, "paper height bound", color="m")
-    mark_level(axes[1], math.sqrt(I0 / E0), "sqrt(I0/E0), straight down")
+    cap = math.sqrt(I0 / E0) * math.cos(config.lamp.half_angle_rad) ** 1.5
+    mark_level(axes[1], cap, "footprint bound straight down")
     plot_reference(axes[1], first["time"], ref.z)
     axes[1].set_ylabel(axis_label("height z", "m"))
     axes[0].legend(fontsize=LEGEND_FONTSIZE)

@@ -1,5 +1,7 @@
-"""Build the illumination closed loop: GroundVehicle → IlluminationMpc → EulerQuadrotorPlant,
-with the Lamp reading the plant, and a logger on every signal at the controller period.
+"""Build the illumination closed loop: GroundVehicle → IlluminationMpc → RotorSaturation →
+EulerQuadrotorPlant, with the Lamp reading the plant, and a logger on every signal at the
+controller period. With ``quadrotor.rotor_limits: false`` the MPC's command goes straight to the
+plant, and ``RotorSaturation`` only reports what the rotors could not have produced.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from tiltquad_drake.illumination.control.mpc import IlluminationMpc
 from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.systems.lamp import Lamp
 from tiltquad_drake.illumination.systems.plant import EulerQuadrotorPlant
+from tiltquad_drake.illumination.systems.rotor_mix import RotorSaturation
 from tiltquad_drake.illumination.systems.vehicle import GroundVehicle
 
 
@@ -27,6 +30,7 @@ class IlluminationSystems:
     lamp: Lamp
     mpc: IlluminationMpc
     loggers: dict[str, VectorLogSink]
+    rotors: RotorSaturation | None = None
 
 
 #: Hook for visualisation: called with the builder and the (not yet built) systems.
@@ -39,7 +43,8 @@ def build_illumination_diagram(
     """Wire the closed loop of ``config`` (validated here) and log every signal.
 
     ``decorate(builder, systems)`` may add more systems (e.g. a Meshcat scene) before the
-    diagram is built; ``systems`` maps names ("plant", "vehicle", "lamp", "mpc") to systems.
+    diagram is built; ``systems`` maps names ("plant", "vehicle", "lamp", "mpc", "rotors") to
+    systems.
     """
     config.validate()
     builder = DiagramBuilder()
@@ -56,17 +61,23 @@ def build_illumination_diagram(
             quadrotor=config.quadrotor, lamp=config.lamp, task=config.task, mpc=config.mpc
         ),
     )
+    rotors = builder.AddNamedSystem("rotors", RotorSaturation(config.quadrotor))
     state = plant.GetOutputPort("state")
     builder.Connect(state, mpc.GetInputPort("state"))
     builder.Connect(vehicle.GetOutputPort("pose"), mpc.GetInputPort("vehicle_pose"))
     builder.Connect(vehicle.GetOutputPort("velocity"), mpc.GetInputPort("vehicle_velocity"))
-    builder.Connect(mpc.GetOutputPort("u"), plant.GetInputPort("u"))
+    builder.Connect(mpc.GetOutputPort("u"), rotors.GetInputPort("u_command"))
+    applied = rotors.GetOutputPort("u") if config.quadrotor.rotor_limits else mpc.GetOutputPort("u")
+    builder.Connect(applied, plant.GetInputPort("u"))
     builder.Connect(state, lamp.GetInputPort("state"))
     builder.Connect(vehicle.GetOutputPort("pose"), lamp.GetInputPort("vehicle_pose"))
     period = config.mpc.period_s
     sources = {
         "state": state,
         "u": mpc.GetOutputPort("u"),
+        "u_applied": applied,
+        "rotor_speed_squared": rotors.GetOutputPort("rotor_speed_squared"),
+        "rotor_saturated": rotors.GetOutputPort("saturated"),
         "solver_stats": mpc.GetOutputPort("solver_stats"),
         "timing": mpc.GetOutputPort("timing"),
         "vehicle_pose": vehicle.GetOutputPort("pose"),
@@ -77,6 +88,8 @@ def build_illumination_diagram(
         "illuminance": lamp.GetOutputPort("illuminance"),
         "off_nadir_angle": lamp.GetOutputPort("off_nadir_angle"),
         "lit_ellipse": lamp.GetOutputPort("lit_ellipse"),
+        "illuminance_edge": lamp.GetOutputPort("illuminance_edge"),
+        "far_edge": lamp.GetOutputPort("far_edge"),
     }
     loggers = {}
     for name, port in sources.items():
@@ -84,7 +97,8 @@ def build_illumination_diagram(
         logger.set_name(f"log_{name}")
         loggers[name] = logger
     if decorate is not None:
-        decorate(builder, {"plant": plant, "vehicle": vehicle, "lamp": lamp, "mpc": mpc})
+        named = {"plant": plant, "vehicle": vehicle, "lamp": lamp, "mpc": mpc, "rotors": rotors}
+        decorate(builder, named)
     diagram = builder.Build()
     diagram.set_name("illumination_closed_loop")
-    return IlluminationSystems(diagram, plant, vehicle, lamp, mpc, loggers)
+    return IlluminationSystems(diagram, plant, vehicle, lamp, mpc, loggers, rotors)

@@ -10,8 +10,16 @@ solve at t_{k−1}. Definitions:
 - overshoot of x, y, z: how far the position passes the follow reference against the sign of
   the initial error (m; the largest |error| if the run starts on the reference).
 - constraint violations: relative amounts (0 = satisfied) of the constraints the mode enforces,
-  on the nonlinear plant at every sample; ``illumination_violation_max`` checks E ≥ E0 and
-  ‖spot − vehicle‖ ≤ ld_max for every mode.
+  on the nonlinear plant at every sample; ``illumination_violation_max`` checks, for every
+  mode, the requirement over the whole lit footprint: E_edge ≥ E0 at its worst-lit point (the
+  edge ray at γ + α) and its far edge within ld_max of the vehicle.
+- ``illuminance_min`` is the illuminance at the spot (the beam axis), ``illuminance_edge_min``
+  the lowest over the footprint's boundary, ``spot_far_edge_max`` the largest distance of the
+  footprint's far edge from the vehicle (m).
+- rotor saturation: ``rotor_saturation_steps`` counts the control intervals in which the
+  command asked some rotor for ω² outside [0, ω²_max] (the plant then got the clipped wrench,
+  or with ``quadrotor.rotor_limits: false`` a wrench no rotor set can produce);
+  ``rotor_saturation_fraction`` is their share, ``rotor_saturated_count`` the rotor-intervals.
 - spot speed / jerk: RMS of the first / third time derivative of the spot relative to the
   vehicle (finite differences), the paper's "smooth illumination centre".
 """
@@ -49,6 +57,11 @@ UNITS = {
     "spot_speed_rms": "m/s",
     "spot_jerk_rms": "m/s^3",
     "illuminance_min": "lx",
+    "illuminance_edge_min": "lx",
+    "spot_far_edge_max": "m",
+    "rotor_saturation_steps": "control intervals",
+    "rotor_saturation_fraction": "fraction of control intervals",
+    "rotor_saturated_count": "rotor-intervals",
     "solve_time_ms": "ms",
     "step_time_ms": "ms",
     "wall_time_s": "s",
@@ -97,8 +110,14 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
     illum = log["illuminance"]
     spot_rel = log["spot"][:, :2] - pose[:, :2]
     spot_dist = np.linalg.norm(spot_rel, axis=1)
+    illum_edge = log["illuminance_edge"]
+    far_dist = np.linalg.norm(log["far_edge"][:, :2] - pose[:, :2], axis=1)
     E0, ld = task.min_illuminance_lx, task.max_illumination_distance_m
-    illum_viol = np.maximum.reduce([np.zeros_like(illum), (E0 - illum) / E0, (spot_dist - ld) / ld])
+    illum_viol = np.maximum.reduce(
+        [np.zeros_like(illum), (E0 - illum_edge) / E0, (far_dist - ld) / ld]
+    )
+    saturated = log["rotor_saturated"][applied] > 0.5
+    edge_angle = np.minimum(log["off_nadir_angle"] + lamp.half_angle_rad, math.pi / 2)
     u_lo, u_hi = mpc.input_bounds(quad.hover_input())
     span = u_hi - u_lo
     viol = [
@@ -110,8 +129,8 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
         height_bound, pitch_bound = pb.height_max_m, pb.pitch_max_rad
         viol.append(np.maximum(0.0, (x.z[applied] - height_bound) / height_bound))
         viol.append(np.maximum(0.0, (np.abs(x.theta[applied]) - pitch_bound) / pitch_bound))
-    elif mode == "exact":
-        height_bound = math.sqrt(lamp.intensity_cd / E0)
+    elif mode == "exact":  # the cap of the footprint constraint (γ = 0)
+        height_bound = math.sqrt(lamp.intensity_cd / E0) * math.cos(lamp.half_angle_rad) ** 1.5
         viol.append(illum_viol[applied])
     s_idx = {name: i for i, name in enumerate(STATS_FIELDS)}
     ran = stats[applied]
@@ -132,15 +151,12 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
         "min_height": float(x.z.min()),
         "height_bound": height_bound,
         "height_bound_illuminance": math.sqrt(lamp.intensity_cd / E0),
-        # Distance below the height at which the spot would get exactly E0, given the beam's
-        # off-nadir angle γ at that sample: √(I0/E0)·cos^{3/2}γ − z (negative: E < E0). In mode
-        # exact, ``height_bound`` is only the γ = 0 cap; this is the bound that binds.
+        # Distance below the height at which the footprint's worst-lit edge would get exactly
+        # E0, given the beam's off-nadir angle γ at that sample: √(I0/E0)·cos^{3/2}(γ + α) − z
+        # (negative: E_edge < E0). In mode exact, ``height_bound`` is only the γ = 0 cap; this
+        # is the bound that binds.
         "height_margin_min": float(
-            np.min(
-                math.sqrt(lamp.intensity_cd / E0)
-                * np.cos(np.minimum(log["off_nadir_angle"], math.pi / 2)) ** 1.5
-                - x.z
-            )
+            np.min(math.sqrt(lamp.intensity_cd / E0) * np.cos(edge_angle) ** 1.5 - x.z)
         ),
         "max_pitch": float(np.abs(x.theta).max()),
         "pitch_bound": pitch_bound,
@@ -155,6 +171,13 @@ def compute_metrics(log: dict[str, np.ndarray], config: IlluminationScenario) ->
         "spot_speed_rms": _rms_derivative(t, spot_rel, 1),
         "spot_jerk_rms": _rms_derivative(t, spot_rel, 3),
         "illuminance_min": float(illum.min()),
+        "illuminance_edge_min": float(illum_edge.min()),
+        "spot_far_edge_max": float(far_dist.max()),
+        "rotor_saturation_steps": int(np.any(saturated, axis=1).sum()),
+        "rotor_saturation_fraction": (
+            float(np.any(saturated, axis=1).mean()) if len(saturated) else 0.0
+        ),
+        "rotor_saturated_count": int(saturated.sum()),
         "illuminance_final": float(illum[-1]),
         "solve_time_ms": percentiles_ms(timing[applied][solved, TIMING_FIELDS.index("qp_wall_s")]),
         "step_time_ms": percentiles_ms(timing[applied][solved, TIMING_FIELDS.index("step_wall_s")]),

@@ -39,10 +39,25 @@ class QuadrotorParams:
     b = 3.13e-5 the paper's b matches, has d = 7.5e-7). It only enters the plant through the rotor
     speeds of the gyroscopic term (the plant's input is the wrench), so it is kept as printed.
 
-    ``attitude_kinematics``: ``"paper"`` identifies the Euler-angle rates with the body rates
-    (p, q, r) = (φ̇, θ̇, ψ̇), exactly the paper's model (valid at any attitude); ``"exact"`` maps them
-    through the ZYX kinematic matrix (singular at |θ| = 90°). ``gyroscopic_sign``: see
+    ``attitude_kinematics``: ``"exact"`` (the default) maps the Euler-angle rates to the body
+    rates through the ZYX kinematic matrix, ω = W(φ, θ) η̇ (singular at |θ| = 90°), which the
+    runs need: they reach 35–66° of roll and pitch. ``"paper"`` identifies them,
+    (p, q, r) = (φ̇, θ̇, ψ̇), the paper's small-angle model. Both have the same linearisation at
+    hover (W = I there), which is the MPC's model. ``gyroscopic_sign``: see
     :mod:`tiltquad_drake.illumination.systems.plant`.
+
+    Rotor limits. ``max_thrust_n`` is the paper's u_max[0] = 47.32 N, the thrust with all four
+    rotors at top speed; through the mix T = b Σω² each rotor's ω² is limited to
+    [0, max_thrust_n / (4 b)] = [0, 381 613] rad²/s² (617.8 rad/s, 5900 rpm, 3.4 times the
+    hover ω² of 110 645 rad²/s²). The largest torques the mix can give are b l ω²_max =
+    5.32 N·m in roll and pitch (one rotor at top speed, the opposite one stopped) and
+    2 d ω²_max = 5.72 N·m in yaw (at T = 23.66 N); the paper's printed 23.66 and 11.83 N·m are
+    4.4 and 2.1 times that. At hover (thrust m g, the other torques zero)
+    they are 2 b l ω²_hover = 3.09 N·m and 4 d ω²_hover = 3.32 N·m.
+    ``rotor_limits`` puts :class:`~tiltquad_drake.illumination.systems.rotor_mix.RotorSaturation`
+    between the controller and the plant (the plant gets what the rotors produce) and gives the
+    MPC the same limits as input constraints; ``false`` feeds the commanded wrench straight to
+    the plant, as the paper's model does.
     """
 
     mass_kg: float = 1.4
@@ -53,8 +68,10 @@ class QuadrotorParams:
     thrust_coefficient_n_s2: float = 3.1e-5
     drag_coefficient_n_m_s2: float = 7.5e-6
     linear_drag_kg_s: list[float] = dataclasses.field(default_factory=lambda: [0.25, 0.25, 0.25])
-    attitude_kinematics: str = "paper"
+    attitude_kinematics: str = "exact"
     gyroscopic_sign: str = "physical"
+    max_thrust_n: float = 47.32
+    rotor_limits: bool = True
 
     def validate(self) -> "QuadrotorParams":
         """Raise :class:`ConfigError` naming the first invalid field; return self."""
@@ -64,6 +81,7 @@ class QuadrotorParams:
             "arm_length_m",
             "thrust_coefficient_n_s2",
             "drag_coefficient_n_m_s2",
+            "max_thrust_n",
         ):
             require_positive(f"quadrotor.{name}", getattr(self, name))
         require_nonnegative("quadrotor.rotor_inertia_kg_m2", self.rotor_inertia_kg_m2)
@@ -77,7 +95,21 @@ class QuadrotorParams:
             "quadrotor.attitude_kinematics", self.attitude_kinematics, ATTITUDE_KINEMATICS
         )
         require_choice("quadrotor.gyroscopic_sign", self.gyroscopic_sign, GYROSCOPIC_SIGNS)
+        if not isinstance(self.rotor_limits, bool):
+            raise ConfigError(
+                f"quadrotor.rotor_limits must be true or false, got {self.rotor_limits!r}"
+            )
+        if self.hover_thrust_n >= self.max_thrust_n:
+            raise ConfigError(
+                f"quadrotor.max_thrust_n = {self.max_thrust_n} N must exceed the hover thrust "
+                f"m·g = {self.hover_thrust_n:.3f} N"
+            )
         return self
+
+    @property
+    def max_rotor_speed_squared(self) -> float:
+        """Largest ω² of one rotor (rad²/s²): ``max_thrust_n`` / (4 b)."""
+        return self.max_thrust_n / (4.0 * self.thrust_coefficient_n_s2)
 
     @property
     def hover_thrust_n(self) -> float:

@@ -15,7 +15,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 
 from tiltquad_drake.core import plotting
-from tiltquad_drake.illumination.beam import height_bound_m
+from tiltquad_drake.illumination.beam import edge_height_bound_m
 from tiltquad_drake.illumination.control.constraints import paper_bounds
 from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.systems.plant import IlluminationState
@@ -86,15 +86,19 @@ def attitude_figure(log: dict, config: IlluminationScenario, title: str) -> Figu
 
 
 def height_figure(log: dict, config: IlluminationScenario, title: str) -> Figure:
-    """Height with the illuminance bound sqrt(I0/E0)·cos^{3/2}γ (and the paper's printed one)."""
+    """Height with the footprint's illuminance bound sqrt(I0/E0)·cos^{3/2}(γ + α) (and the
+    paper's printed one)."""
     fig, (ax,) = column_figure(1, plotting.scenario_title(title, "height"), row_height=3.2)
     t = log["time"]
-    bound = height_bound_m(
-        config.lamp.intensity_cd, config.task.min_illuminance_lx, np.cos(log["off_nadir_angle"])
+    bound = edge_height_bound_m(
+        config.lamp.intensity_cd,
+        config.task.min_illuminance_lx,
+        np.cos(log["off_nadir_angle"]),
+        config.lamp.half_angle_rad,
     )
     plotting.plot_reference(ax, t, IlluminationState(log["reference"].T).z)
     plotting.plot_actual(ax, t, IlluminationState(log["state"].T).z, color="C0")
-    ax.plot(t, bound, "r:", label="E ≥ E0 bound sqrt(I0/E0)·cos^1.5 γ")
+    ax.plot(t, bound, "r:", label="footprint E ≥ E0 bound sqrt(I0/E0)·cos^1.5(γ + α)")
     if config.mpc.mode == "paper":
         z_max = paper_bounds(config.task, config.lamp, warn=False).height_max_m
         plotting.mark_level(ax, z_max, f"paper bound {z_max:.2f} m", color="m")
@@ -104,7 +108,8 @@ def height_figure(log: dict, config: IlluminationScenario, title: str) -> Figure
 
 
 def illumination_figure(log: dict, config: IlluminationScenario, title: str) -> Figure:
-    """Spot ahead of / beside the vehicle and the illuminance at the spot."""
+    """Spot ahead of / beside the vehicle, the illuminance at the spot and at the footprint's
+    worst-lit edge."""
     fig, axes = column_figure(3, plotting.scenario_title(title, "illumination"))
     t, off = log["time"], log["spot_offset"]
     plotting.mark_level(axes[0], config.task.desired_illumination_distance_m, "l_d", reference=True)
@@ -116,6 +121,8 @@ def illumination_figure(log: dict, config: IlluminationScenario, title: str) -> 
     plotting.mark_level(axes[2], config.task.min_illuminance_lx, "E0")
     floored = np.maximum(log["illuminance"], 0.1)
     plotting.plot_actual(axes[2], t, floored, label="E at spot (floor 0.1)", color="C0")
+    edge = np.maximum(log["illuminance_edge"], 0.1)
+    plotting.plot_actual(axes[2], t, edge, label="E at footprint edge", color="C3")
     axes[2].set_ylabel(plotting.axis_label("illuminance", "lx"))
     axes[2].set_yscale("log")
     for ax in (axes[0], axes[2]):

@@ -2,10 +2,12 @@
 
 ``log.npz`` arrays (one row per controller period, sampled just before each MPC update):
 ``time`` (N), ``state`` (N×12), ``reference`` (N×12, the follow reference at that instant),
-``u`` (N×4), ``solver_stats`` (N×8, ``STATS_FIELDS``), ``vehicle_pose`` (N×4),
-``vehicle_velocity`` (N×4), ``illumination_target`` (N×3), ``spot`` (N×3), ``spot_offset``
-(N×2), ``illuminance`` (N), ``off_nadir_angle`` (N),
-``lit_ellipse`` (N×6), and ``meta`` (a JSON string: name, kind, seed, duration, the whole
+``u`` (N×4, the MPC's command), ``u_applied`` (N×4, what the plant received),
+``rotor_speed_squared`` (N×4), ``rotor_saturated`` (N×4), ``solver_stats`` (N×8,
+``STATS_FIELDS``), ``vehicle_pose`` (N×4), ``vehicle_velocity`` (N×4), ``illumination_target``
+(N×3), ``spot`` (N×3), ``spot_offset`` (N×2), ``illuminance`` (N), ``off_nadir_angle`` (N),
+``lit_ellipse`` (N×6), ``illuminance_edge`` (N), ``far_edge`` (N×3), and ``meta``
+(a JSON string: name, kind, seed, duration, the whole
 scenario, field names). The file is identical byte for byte between runs of the same scenario
 (nothing is random; ``seed`` is recorded for the campaign tools). The wall-clock ``timing``
 (N×3, ``TIMING_FIELDS``) is written to ``timing.npz`` beside it.

@@ -25,7 +25,7 @@ from tiltquad_drake.core.validation import (
     require_nonnegative,
     require_positive,
 )
-from tiltquad_drake.illumination.beam import cos_off_nadir, height_bound_m
+from tiltquad_drake.illumination.beam import cos_off_nadir, edge_height_bound_m
 from tiltquad_drake.illumination.params import LampParams, QuadrotorParams
 from tiltquad_drake.illumination.road import RoadParams
 
@@ -38,12 +38,14 @@ MAX_PREDICTION_HORIZON = 200
 MAX_CONTROL_HORIZON = 50
 
 MODES = ("exact", "paper", "none")
+INPUT_LIMITS = ("rotors", "box")
 
 
 @dataclasses.dataclass
 class IlluminationTask:
-    """The paper's illumination requirements: E ≥ E0 at the spot, spot within ld_max of the
-    vehicle, horizontal offset lx (used by the printed θ0), and the desired spot l_d ahead."""
+    """The paper's illumination requirements: E ≥ E0 over the lit footprint, its far edge within
+    ld_max of the vehicle, horizontal offset lx (used by the printed θ0), and the desired spot
+    l_d ahead."""
 
     min_illuminance_lx: float = 250.0
     max_illumination_distance_m: float = 20.0
@@ -77,13 +79,18 @@ class MpcParams:
     tried tuning tip past 90° in the catch-up transient. Input bounds are about hover when
     ``input_bounds_about_hover`` (the paper's symmetric u_min = −u_max only makes sense for the
     deviation variables of its linear model), and thrust is floored at ``min_thrust_n``.
+    ``input_limits``: ``"rotors"`` (the default) adds the rotors' own limits, 0 ≤ ω_i² ≤ ω²_max
+    through the inverse mix (``quadrotor.max_thrust_n``), to that box; ``"box"`` keeps only the
+    box, the paper's printed bounds, whose torque limits are about four times what the rotors
+    can give.
 
     Defaults, tuned on the default scenario: position 1, velocity 0.5, height 4 (it sets the
     illuminance), roll/pitch 20 and their rates 2, yaw 2, yaw rate 1; Δu weights 0.1 (thrust)
     and 2 (torques); terminal weight ×5. Doubling the position weights makes the unconstrained
     run roll past 110° while the constrained one stays under 40°; halving the angle weights lets
     the unconstrained run reach 89°. ``constraint_margin`` 0.05 (E0 + 5 %, ld_max − 5 %) keeps
-    the plant above E0 despite the linearisation: 259 lx minimum sampled every 1 ms.
+    the plant above E0 despite the linearisation (measured on a 1 ms grid in
+    ``tests/illumination/test_closed_loop.py``).
     """
 
     period_s: float = 0.05
@@ -104,6 +111,7 @@ class MpcParams:
     u_min: list[float] = dataclasses.field(default_factory=lambda: [-47.32, -23.66, -23.66, -11.83])
     input_bounds_about_hover: bool = True
     min_thrust_n: float = 0.0
+    input_limits: str = "rotors"
     constraint_margin: float = 0.05
     soft_constraints: bool = True
     slack_weight: float = 1.0e4
@@ -154,6 +162,7 @@ class MpcParams:
                 f"mpc.u_min must be < mpc.u_max elementwise, got {list(lo)} / {list(hi)}"
             )
         require_nonnegative("mpc.min_thrust_n", self.min_thrust_n)
+        require_choice("mpc.input_limits", self.input_limits, INPUT_LIMITS)
         require_in_range("mpc.constraint_margin", self.constraint_margin, 0.0, 0.5)
         require_positive("mpc.slack_weight", self.slack_weight)
         require_positive("mpc.relinearize_yaw_step_deg", self.relinearize_yaw_step_deg)
@@ -224,21 +233,24 @@ class IlluminationScenario:
         x0 = require_length("initial_state", self.initial_state, 12)
         I0, E0 = self.lamp.intensity_cd, self.task.min_illuminance_lx
         h_ref = self.mpc.follow_height_m
-        if h_ref >= math.sqrt(I0 / E0):
+        alpha = self.lamp.half_angle_rad
+        if h_ref >= math.sqrt(I0 / E0) * math.cos(alpha) ** 1.5:
             raise ConfigError(
                 f"task.min_illuminance_lx = {E0} lx is more than lamp.intensity_cd = {I0} cd gives "
-                f"at mpc.follow_height_m = {h_ref} m even straight down "
-                f"(I0/h² = {I0 / h_ref**2:.1f} lx)"
+                f"at mpc.follow_height_m = {h_ref} m to the footprint's edge, even straight down "
+                f"(I0 cos³α/h² = {I0 * math.cos(alpha) ** 3 / h_ref**2:.1f} lx)"
             )
         e_ctrl = E0 * (1.0 + self.mpc.constraint_margin)
         pitch = self.quadrotor.cruise_pitch_rad(self.road.speed_m_s)
         c_cruise = float(cos_off_nadir(0.0, pitch, self.lamp.mounting_tilt_rad))
-        if h_ref > height_bound_m(I0, e_ctrl, c_cruise):
-            e_cruise = I0 * c_cruise**3 / h_ref**2
+        if h_ref > edge_height_bound_m(I0, e_ctrl, c_cruise, alpha):
+            edge = math.acos(min(1.0, c_cruise)) + alpha
+            e_cruise = I0 * math.cos(edge) ** 3 / h_ref**2
             raise ConfigError(
                 "the cruise is infeasible: at mpc.follow_height_m = "
                 f"{h_ref} m with lamp.mounting_tilt_deg = {self.lamp.mounting_tilt_deg}° and the "
-                f"{math.degrees(pitch):.1f}° cruise pitch, E = {e_cruise:.1f} lx "
+                f"{math.degrees(pitch):.1f}° cruise pitch, the footprint's edge gets "
+                f"E = {e_cruise:.1f} lx "
                 f"< task.min_illuminance_lx·(1 + mpc.constraint_margin) = {e_ctrl:.1f} lx"
             )
         u_lo, u_hi = self.mpc.input_bounds(self.quadrotor.hover_input())
@@ -252,9 +264,10 @@ class IlluminationScenario:
             raise ConfigError(f"initial_state[4] (height z) must be > 0 m, got {x0[4]}")
         if self.mpc.mode == "exact":
             c0 = float(cos_off_nadir(x0[6], x0[8], self.lamp.mounting_tilt_rad))
-            if c0 <= 0 or x0[4] > height_bound_m(I0, E0, c0):
+            if c0 <= 0 or x0[4] > edge_height_bound_m(I0, E0, c0, alpha):
                 raise ConfigError(
-                    "initial_state violates the illuminance constraint of mpc.mode 'exact': "
-                    f"height {x0[4]} m, beam cos(off-nadir) {c0:.3f}"
+                    "initial_state violates the footprint illuminance constraint of mpc.mode "
+                    f"'exact': height {x0[4]} m, beam cos(off-nadir) {c0:.3f}, edge "
+                    f"{math.degrees(math.acos(min(1.0, c0)) + alpha):.1f}° from nadir"
                 )
         return self

@@ -10,12 +10,27 @@ z·tan(θ + α) ≤ ld_max − lx gives at the printed height bound, atan((ld_ma
 applied to |θ| (the printed one-sided bound is for a beam swung forward; a swing backwards moves
 the spot as far behind).
 
-``exact``: E = I0 cos³γ/h² ≥ E0 at the spot, written as the height bound
-h − sqrt(I0/E0)·cos^{3/2}γ ≤ 0 (the same set, better conditioned), its cap h ≤ sqrt(I0/E0), and
-the spot within ld_max of the vehicle, ‖s − c‖ ≤ ld_max; the margin and the distance are
-linearised at each horizon step about the predicted trajectory of the previous plan (shifted
-one step) from the current state; E0 is raised and ld_max lowered by ``constraint_margin`` to
-absorb linearisation and model error.
+``exact``: the paper's two constraints on the whole lit footprint, as it writes them at the beam
+edge, with its pitch θ replaced by the off-nadir angle γ of the lamp axis (roll, pitch and the
+mounting tilt), see :mod:`~tiltquad_drake.illumination.beam`:
+
+- illuminance at the worst point of the footprint, the edge ray at γ + α from nadir:
+  E_edge = I0 cos³(γ + α)/h² ≥ E0, written as the height bound
+  g = h − sqrt(I0/E0)·cos^{3/2}(γ + α) ≤ 0 (the same set, better conditioned);
+- its cap h ≤ sqrt(I0/E0)·cos^{3/2}α, the same bound at γ = 0 (exact and linear, since
+  γ + α ≥ α);
+- the footprint's far edge F = p_xy + h tan(γ + α) û within ld_max of the vehicle,
+  ‖F − c‖ ≤ ld_max.
+
+Linearisation. At each horizon step k the rows are the first-order Taylor expansions about the
+predicted state x̄_k of the previous plan ΔŪ (shifted one step) from the current state, with
+the prediction x_k = x̄_k + Θ_k (ΔU − ΔŪ) exact for the linear model:
+g(x_k) ≈ g(x̄_k) + ∇g(x̄_k)ᵀ Θ_k (ΔU − ΔŪ) ≤ 0, and, with n_k = (F(x̄_k) − c_k)/‖F(x̄_k) − c_k‖,
+‖F(x_k) − c_k‖ ≈ n_kᵀ(F(x̄_k) − c_k) + n_kᵀ ∂F/∂χ(x̄_k) Θ_k (ΔU − ΔŪ) ≤ ld_max. The gradients
+are the analytic ones of :func:`~tiltquad_drake.illumination.beam.edge_margin_and_gradient` and
+:func:`~tiltquad_drake.illumination.beam.far_edge_and_jacobian`. E0 is raised and ld_max
+lowered by ``constraint_margin`` to absorb the linearisation and model error. Each of the three
+families has one slack in the soft QP (:class:`~tiltquad_drake.illumination.control.mpc.MpcQp`).
 """
 
 from __future__ import annotations
@@ -27,7 +42,7 @@ import warnings
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.illumination.beam import height_margin_and_gradient, spot_and_jacobian
+from tiltquad_drake.illumination.beam import edge_margin_and_gradient, far_edge_and_jacobian
 from tiltquad_drake.illumination.params import LampParams
 from tiltquad_drake.illumination.scenario import IlluminationTask
 
@@ -99,17 +114,19 @@ def exact_rows(
     min_lx: float,
     max_distance_m: float,
     tilt_rad: float,
+    half_angle_rad: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Rows (3P × 4M) and upper bounds: the height margin and the spot distance, linearised
-    about the predicted states ``x_bar`` (P×12) of the increments ``du_bar`` (4M), then the
-    height cap h ≤ sqrt(I0/E0) (exact and linear: cos γ ≤ 1). The cap keeps the linearised
+    """Rows (3P × 4M) and upper bounds: the footprint's edge-illuminance margin and its far
+    edge's distance from the vehicle, linearised about the predicted states ``x_bar`` (P×12) of
+    the increments ``du_bar`` (4M) (module docstring), then the height cap
+    h ≤ sqrt(I0/E0)·cos^{3/2}α (exact and linear: γ + α ≥ α). The cap keeps the linearised
     margin honest far from the feasible set, where it would trust pitching past the nadir
-    (cos γ > 1 in the linear model) to raise the bound without limit."""
-    g, grad_g = height_margin_and_gradient(x_bar, intensity_cd, min_lx, tilt_rad)
+    (γ < 0 in the linear model) to raise the bound without limit."""
+    g, grad_g = edge_margin_and_gradient(x_bar, intensity_cd, min_lx, tilt_rad, half_angle_rad)
     rows_e = np.einsum("kn,knm->km", grad_g, theta3)
     ub_e = -g + rows_e @ du_bar
-    spot, jac = spot_and_jacobian(x_bar, tilt_rad)
-    d = spot - vehicle_xy
+    far, jac = far_edge_and_jacobian(x_bar, tilt_rad, half_angle_rad)
+    d = far - vehicle_xy
     dist = np.linalg.norm(d, axis=1)
     along = np.column_stack([np.cos(headings), np.sin(headings)])
     normal = np.where(dist[:, None] > 1e-6, d / np.maximum(dist, 1e-6)[:, None], along)
@@ -117,5 +134,6 @@ def exact_rows(
     rows_d = np.einsum("kn,knm->km", grad_d, theta3)
     ub_d = max_distance_m - np.sum(normal * d, axis=1) + rows_d @ du_bar
     rows_h = theta3[:, 4, :]
-    ub_h = np.sqrt(intensity_cd / min_lx) - x_bar[:, 4] + rows_h @ du_bar
+    cap = np.sqrt(intensity_cd / min_lx) * np.cos(half_angle_rad) ** 1.5
+    ub_h = cap - x_bar[:, 4] + rows_h @ du_bar
     return np.concatenate([rows_e, rows_d, rows_h]), np.concatenate([ub_e, ub_d, ub_h])

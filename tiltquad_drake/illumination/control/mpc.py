@@ -27,6 +27,7 @@ from tiltquad_drake.illumination.control.linear_model import ModelCache
 from tiltquad_drake.illumination.control.reference import follow_reference
 from tiltquad_drake.illumination.params import LampParams, QuadrotorParams
 from tiltquad_drake.illumination.scenario import IlluminationTask, MpcParams
+from tiltquad_drake.illumination.systems.rotor_mix import rotor_input_rows, saturate
 
 #: Entries of the ``solver_stats`` output (all deterministic).
 STATS_FIELDS = (
@@ -54,8 +55,11 @@ class MpcQp:
     """The MPC's condensed QP: min ΔUᵀHΔU + 2fᵀΔU (+ slack penalty) on a :class:`QpProgram`.
 
     Variables z = [ΔU (4M), slack (one per constraint family, if soft)]. Each step only updates
-    the cost, the input rows (cumulative sums of ΔU within [u_lo − u, u_hi − u]) and the state
-    rows, and passes the shifted previous plan as the initial guess. Soft rows read
+    the cost, the input rows and the state rows, and passes the shifted previous plan as the
+    initial guess. The input rows are ``input_map`` (k×4) applied to each cumulative sum of ΔU,
+    u_i − u_{−1} = Σ_{j≤i} Δu_j, i < M; with the identity they are the box
+    [u_lo − u_{−1}, u_hi − u_{−1}], with :func:`input_map` of the rotor limits also
+    0 ≤ M⁻¹u_i / ω²_max ≤ 1. Soft rows read
     rows·ΔU − slack_f ≤ ub with slack ≥ 0 at cost ρ(s + s²): an exact penalty, so the slack stays
     0 whenever the hard problem is feasible and the QP itself is never infeasible.
 
@@ -81,13 +85,15 @@ class MpcQp:
         max_iter: int,
         eps: float,
         check_termination: int = 5,
+        input_map: np.ndarray | None = None,
     ) -> None:
         self._n_du = num_du
         self._n_s = num_families if (soft and num_state_rows) else 0
         self._rho = slack_weight
         n = num_du + self._n_s
         blocks = num_du // num_inputs
-        self._lower = np.kron(np.tril(np.ones((blocks, blocks))), np.eye(num_inputs))
+        rows_per_input = np.eye(num_inputs) if input_map is None else np.asarray(input_map)
+        self._lower = np.kron(np.tril(np.ones((blocks, blocks))), rows_per_input)
         self._has_state_rows = num_state_rows > 0
         self._family_of_row = np.zeros(0, dtype=int)
         if num_state_rows:
@@ -96,7 +102,7 @@ class MpcQp:
         settings = dict(OSQP_SETTINGS)
         settings.update(max_iter=int(max_iter), check_termination=int(check_termination))
         settings.update(eps_abs=float(eps), eps_rel=float(eps))
-        row_blocks = [(num_du, num_du)]
+        row_blocks = [(self._lower.shape[0], num_du)]
         if self._has_state_rows:
             row_blocks.append((num_state_rows, n))
         self._qp = QpProgram(n, row_blocks, nonnegative=self._n_s, settings=settings)
@@ -146,8 +152,24 @@ def _qp_succeeded(solution: QpSolution) -> bool:
     return solution.success
 
 
-def make_qp(mpc: MpcParams, *, soft: bool, check_termination: int = 5) -> MpcQp:
-    """The QP the controller solves for ``mpc`` (also used by the benchmark to replay steps)."""
+def input_map(quadrotor: QuadrotorParams, mpc: MpcParams) -> np.ndarray:
+    """Rows applied to each planned input u_i: the identity (the box u_lo ≤ u ≤ u_hi), and with
+    ``mpc.input_limits: rotors`` below it the rotor rows M⁻¹/ω²_max
+    (:func:`~tiltquad_drake.illumination.systems.rotor_mix.rotor_input_rows`), (4 or 8)×4."""
+    if mpc.input_limits == "rotors":
+        return np.vstack([np.eye(4), rotor_input_rows(quadrotor)])
+    return np.eye(4)
+
+
+def make_qp(
+    mpc: MpcParams,
+    *,
+    soft: bool,
+    check_termination: int = 5,
+    input_rows: np.ndarray | None = None,
+) -> MpcQp:
+    """The QP the controller solves for ``mpc`` (also used by the benchmark to replay steps);
+    ``input_rows`` as from :func:`input_map` (the identity if omitted)."""
     families = CONSTRAINT_FAMILIES[mpc.mode]
     return MpcQp(
         num_du=4 * int(mpc.control_horizon),
@@ -159,6 +181,7 @@ def make_qp(mpc: MpcParams, *, soft: bool, check_termination: int = 5) -> MpcQp:
         max_iter=mpc.osqp_max_iter,
         eps=mpc.osqp_eps,
         check_termination=check_termination,
+        input_map=input_rows,
     )
 
 
@@ -188,6 +211,13 @@ class IlluminationMpc(LeafSystem):
     iterations, QP cost, largest slack (in the units of its constraint row), 1 if the soft QP
     was solved, failures so far, 1 if this step fell back, yaw of the prediction model (rad).
 
+    Input constraints: the box ``mpc.u_min``/``mpc.u_max`` (about hover, thrust floored) and,
+    with ``mpc.input_limits: rotors`` (the default), the rotors' own limits
+    0 ≤ ω_i² ≤ ω²_max through the inverse mix, the set the plant's
+    :class:`~tiltquad_drake.illumination.systems.rotor_mix.RotorSaturation` lets through. The
+    applied u is clipped to the box and, with rotor limits, each rotor to its range, so the
+    plant never has to saturate what this controller sends.
+
     Every ``mpc.period_s`` a discrete update solves one QP (cost Σ_k ‖χ_k − r_k‖²_Q + Σ_i
     ‖Δu_i‖²_R, terminal Q scaled by ``terminal_weight_scale``) and stores u and the plan; the
     outputs only read that state. Hard QP first; when it fails and ``soft_constraints`` is on,
@@ -214,6 +244,8 @@ class IlluminationMpc(LeafSystem):
         self._P, self._M = P, M
         self._u_hover = quadrotor.hover_input()
         self._u_lo, self._u_hi = mpc.input_bounds(self._u_hover)
+        self._input_map = input_map(quadrotor, mpc)
+        self._rotor_rows = self._input_map[4:]
         self._times = mpc.period_s * np.arange(1, P + 1)
         weights = np.tile(np.asarray(mpc.state_weights, dtype=float), P)
         weights[-12:] *= mpc.terminal_weight_scale
@@ -228,9 +260,13 @@ class IlluminationMpc(LeafSystem):
         self._observer: Callable[[tuple, QpSolution], None] | None = None
         self._paper = paper_bounds(task, lamp) if mpc.mode == "paper" else None
         # Hard QP first (fast); the soft copy only when the hard one fails (see MpcQp).
-        self._qp = make_qp(mpc, soft=False)
+        self._qp = make_qp(mpc, soft=False, input_rows=self._input_map)
         has_rows = CONSTRAINT_FAMILIES[mpc.mode] > 0
-        self._qp_soft = make_qp(mpc, soft=True) if (has_rows and mpc.soft_constraints) else None
+        self._qp_soft = (
+            make_qp(mpc, soft=True, input_rows=self._input_map)
+            if (has_rows and mpc.soft_constraints)
+            else None
+        )
         self._state_in = self.DeclareVectorInputPort("state", 12)
         self._pose_in = self.DeclareVectorInputPort("vehicle_pose", 4)
         self._vel_in = self.DeclareVectorInputPort("vehicle_velocity", 4)
@@ -256,8 +292,21 @@ class IlluminationMpc(LeafSystem):
 
     @property
     def input_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Absolute (u_lo, u_hi) the controller enforces."""
+        """Absolute (u_lo, u_hi) of the box the controller enforces."""
         return self._u_lo.copy(), self._u_hi.copy()
+
+    @property
+    def input_rows(self) -> np.ndarray:
+        """The rows applied to each planned input (see :func:`input_map`)."""
+        return self._input_map.copy()
+
+    def _input_limits(self, u_prev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds on input_rows·(u_i − u_{−1}) for one planned input (box, then rotors)."""
+        lo, hi = self._u_lo - u_prev, self._u_hi - u_prev
+        if len(self._rotor_rows):
+            w = self._rotor_rows @ u_prev
+            lo, hi = np.concatenate([lo, -w]), np.concatenate([hi, 1.0 - w])
+        return lo, hi
 
     def _hessian(self, key: int, theta: np.ndarray) -> np.ndarray:
         H = self._hessians.get(key)
@@ -294,11 +343,12 @@ class IlluminationMpc(LeafSystem):
         guess = np.concatenate([plan[4:], np.zeros(4)])
         tiles = self._M
         rows, ub = self._state_rows(model.Theta, free, guess, vehicle_pos, headings)
+        input_lo, input_hi = self._input_limits(u_prev)
         args = (
             self._hessian(key, model.Theta),
             f,
-            np.tile(self._u_lo - u_prev, tiles),
-            np.tile(self._u_hi - u_prev, tiles),
+            np.tile(input_lo, tiles),
+            np.tile(input_hi, tiles),
             rows,
             ub,
             guess,
@@ -318,6 +368,8 @@ class IlluminationMpc(LeafSystem):
             du, fallback = guess, 1.0
             failures += 1.0
         u = np.clip(u_prev + du[:4], self._u_lo, self._u_hi)
+        if len(self._rotor_rows):  # OSQP's tolerance may leave a rotor just outside its range
+            u = saturate(self._quad, u)[0]
         discrete.get_mutable_vector(self._u_index).SetFromVector(u)
         discrete.get_mutable_vector(self._plan_index).SetFromVector(du)
         slack = sol.z[4 * self._M :] if attempt.ok else np.zeros(0)
@@ -376,4 +428,5 @@ class IlluminationMpc(LeafSystem):
             min_lx=self._task.min_illuminance_lx * (1.0 + margin),
             max_distance_m=self._task.max_illumination_distance_m * (1.0 - margin),
             tilt_rad=self._lamp.mounting_tilt_rad,
+            half_angle_rad=self._lamp.half_angle_rad,
         )

@@ -11,6 +11,8 @@ from tiltquad_drake.core.validation import check_input_vector
 from tiltquad_drake.illumination.beam import (
     MIN_COS_OFF_NADIR,
     beam_axis_world,
+    edge_illuminance_lx,
+    far_edge_and_jacobian,
     illuminance_lx,
     lit_ellipse,
 )
@@ -33,6 +35,8 @@ class Lamp(LeafSystem):
         - illuminance
         - off_nadir_angle
         - lit_ellipse
+        - illuminance_edge
+        - far_edge
 
     - ``state`` (12): the quadrotor's χ (m, m/s, rad, rad/s), the layout of
       :class:`~tiltquad_drake.illumination.systems.plant.IlluminationState`.
@@ -43,10 +47,15 @@ class Lamp(LeafSystem):
     - ``off_nadir_angle`` (1): γ, the angle of the beam axis from straight down (rad).
     - ``lit_ellipse`` (6): [cx (m), cy (m), semi-major (m), semi-minor (m), azimuth (rad),
       valid (0/1)] of the lit patch on the ground.
+    - ``illuminance_edge`` (1): E_edge = I0 cos³(γ + α) / h² (lx), the lowest illuminance over the
+      lit footprint's boundary (at its far edge, α the beam half-angle); 0 if that edge misses.
+    - ``far_edge`` (3): [x, y, 0] (m), the footprint's far edge, where the edge ray at γ + α from
+      nadir meets the ground (:mod:`~tiltquad_drake.illumination.beam`).
 
     When the axis points within 5° of the horizon (or the lamp is below ground) the spot is
     placed tan(85°)·h away along the axis azimuth, E = 0 and the ellipse is invalid, so outputs
-    stay finite for loggers and the visualisation.
+    stay finite for loggers and the visualisation; likewise the far edge is placed at most
+    tan(85°)·h away, and E_edge = 0 once γ + α passes 85°.
     """
 
     def __init__(self, params: LampParams) -> None:
@@ -60,6 +69,8 @@ class Lamp(LeafSystem):
         self.DeclareVectorOutputPort("illuminance", 1, self._calc_illuminance)
         self.DeclareVectorOutputPort("off_nadir_angle", 1, self._calc_gamma)
         self.DeclareVectorOutputPort("lit_ellipse", 6, self._calc_ellipse)
+        self.DeclareVectorOutputPort("illuminance_edge", 1, self._calc_illuminance_edge)
+        self.DeclareVectorOutputPort("far_edge", 3, self._calc_far_edge)
 
     @property
     def params(self) -> LampParams:
@@ -95,6 +106,18 @@ class Lamp(LeafSystem):
     def _calc_gamma(self, context: Context, output: BasicVector) -> None:
         _, _, c = self._geometry(context)
         output.SetFromVector([math.acos(min(1.0, max(-1.0, c)))])
+
+    def _calc_illuminance_edge(self, context: Context, output: BasicVector) -> None:
+        position, _, c = self._geometry(context)
+        alpha = self._params.half_angle_rad
+        value = edge_illuminance_lx(self._params.intensity_cd, c, position[2], alpha)
+        output.SetFromVector([float(value)])
+
+    def _calc_far_edge(self, context: Context, output: BasicVector) -> None:
+        x = np.array(check_input_vector("Lamp", "state", self._state.Eval(context), 12))
+        x[4] = max(x[4], 0.0)
+        far, _ = far_edge_and_jacobian(x[None, :], self._tilt, self._params.half_angle_rad)
+        output.SetFromVector([far[0, 0], far[0, 1], 0.0])
 
     def _calc_ellipse(self, context: Context, output: BasicVector) -> None:
         position, axis, _ = self._geometry(context)
