@@ -238,3 +238,18 @@ def test_wrong_sizes_are_rejected() -> None:
         system.get_tilt_angles_input_port().FixValue(ctx, np.zeros(3))
     with pytest.raises(ConfigError, match="alpha"):
         allocation_matrix(np.zeros(5), P)
+
+
+def test_scenario_field_sets_the_layout_of_both_rotors_and_allocator() -> None:
+    # tilt.vehicle.allocation_layout reaches both systems of the built diagram (the printed form
+    # for comparing with the report); the default is rigid; a wrong value names the field.
+    from tiltquad_drake.tilt.diagram import build_tilt_diagram
+    from tiltquad_drake.vehicles import parse_scenario
+
+    for text, layout in (("{}", "rigid"), ("{allocation_layout: printed}", "printed")):
+        scenario = parse_scenario(f"name: t\ntilt:\n  open_loop: true\n  vehicle: {text}\n")
+        built = build_tilt_diagram(scenario.tilt, seed=0).diagram
+        for name in ("allocator", "rotor_wrench"):
+            assert built.GetSubsystemByName(name).allocation_layout == layout
+    with pytest.raises(ConfigError, match="allocation_layout"):
+        parse_scenario("name: t\ntilt:\n  vehicle: {allocation_layout: mirrored}\n")
