@@ -16,7 +16,14 @@ per configuration, so nothing is skipped. Per configuration:
 
 ``load_average_before`` says how busy the machine was before each configuration.
 
+``--long N`` instead runs one long campaign of N short runs (default 1000 runs of
+``--long-duration`` 2 s: the default campaign's base scenario, RTI, Gaussian wind, one seed per
+run) on 2 local workers, and reports runs per minute, each worker process's resident memory
+(RSS) after warm-up and at the end (and its peak among samples every 5 s), crashes (runs that
+failed, worker processes that were replaced) and the load average before and after.
+
     python benchmarks/bench_campaign.py [--runs 20] [--workers 1,2] [--serial] [--campaign F]
+    python benchmarks/bench_campaign.py --long 1000 [--long-duration 2.0]
 """
 
 from __future__ import annotations
@@ -110,6 +117,85 @@ def measure(campaign: Any, workers: int) -> dict[str, Any]:
     }
 
 
+def _rss_mb() -> float:
+    return psutil.Process().memory_info().rss / 2**20
+
+
+def _pid() -> int:
+    return os.getpid()
+
+
+def _warm_run(scenario: Any) -> None:
+    """One short run in the worker: its first run builds caches that stay (not a leak)."""
+    from tiltquad_drake.campaign.record import run_spec
+
+    _warm_up()
+    run_spec(scenario)
+
+
+def long_campaign(runs: int, duration_s: float, workers: int = 2) -> dict[str, Any]:
+    """One campaign of ``runs`` short runs: throughput, worker memory, crashes."""
+    from tiltquad_drake.campaign import parse_campaign
+
+    spec = (REPO / "diagrams" / "campaign_tilt_robustness.yaml").read_text()
+    scenario = next(line.split(":", 1)[1].strip() for line in spec.splitlines()
+                    if line.startswith("scenario:"))  # fmt: skip
+    text = (
+        f"campaign: long_{runs}\nscenario: {REPO / 'diagrams' / scenario}\n"
+        f"duration_s: {duration_s}\nset: {{tilt.nmpc.solver: rti, tilt.wind.mode: gaussian, "
+        f"tilt.wind.sigma_n: 0.2}}\ngroups:\n  - name: seeds\n    seeds: {{first: 0, count: "
+        f"{runs}}}\n"
+    )
+    campaign = parse_campaign(text, source="<long campaign>")
+    load_before = os.getloadavg()
+    samples: dict[str, list[float]] = {}
+    with tempfile.TemporaryDirectory(prefix="bench-campaign-long-") as out:
+        with local_cluster(workers) as client:
+            warm = campaign.runs[0]
+            client.run(_warm_run, warm)
+            client.run(_warm_run, warm)  # twice: the second run's caches settle too
+            pids_start = client.run(_pid)
+            rss_start = client.run(_rss_mb)
+            stop = threading.Event()
+
+            def sample() -> None:
+                while not stop.wait(5.0):
+                    try:
+                        for w, mb in client.run(_rss_mb).items():
+                            samples.setdefault(w, []).append(mb)
+                    except Exception:  # noqa: BLE001 - a sample lost to a restarting worker
+                        continue
+
+            sampler = threading.Thread(target=sample, daemon=True)
+            sampler.start()
+            ex = run_campaign(campaign, out, client=client)
+            stop.set()
+            sampler.join()
+            rss_end = client.run(_rss_mb)
+            pids_end = client.run(_pid)
+    replaced = len(set(pids_start.values()) - set(pids_end.values()))
+    return {
+        "benchmark": "campaign_long",
+        "runs": ex.executed,
+        "run_duration_s": duration_s,
+        "workers": ex.workers,
+        "wall_time_s": round(ex.wall_time_s, 1),
+        "runs_per_minute": round(ex.runs_per_minute, 1),
+        "mean_run_time_s": round(ex.run_time_sum_s / ex.executed, 3),
+        "failed_runs": ex.failed,
+        "worker_processes_replaced": replaced,
+        "crashes": ex.failed + replaced,
+        "worker_rss_mb_start": sorted(round(v, 1) for v in rss_start.values()),
+        "worker_rss_mb_end": sorted(round(v, 1) for v in rss_end.values()),
+        "worker_rss_mb_peak": sorted(round(max(v), 1) for v in samples.values()),
+        "worker_rss_growth_mb": sorted(
+            round(rss_end[w] - rss_start[w], 1) for w in rss_end if w in rss_start
+        ),
+        "load_average_before": [round(x, 2) for x in load_before],
+        "load_average_after": [round(x, 2) for x in os.getloadavg()],
+    }
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--campaign", type=Path, default=DEFAULT)
@@ -117,7 +203,13 @@ def main() -> None:
     p.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     p.add_argument("--serial", action="store_true", help="also run in-process (no Dask)")
     p.add_argument("--duration", type=float, default=None, help="override the run duration (s)")
+    p.add_argument("--long", type=int, default=None, metavar="N",
+                   help="one long campaign of N short runs (e.g. 1000) on 2 workers")  # fmt: skip
+    p.add_argument("--long-duration", type=float, default=2.0, help="seconds per long-run run")
     args = p.parse_args()
+    if args.long is not None:
+        print(json.dumps(long_campaign(args.long, args.long_duration), indent=2))
+        return
     campaign = load_campaign(args.campaign, limit=args.runs, duration_s=args.duration)
     counts = ([0] if args.serial else []) + [int(w) for w in args.workers.split(",")]
     results = [measure(campaign, n) for n in counts]

@@ -125,6 +125,17 @@ class Outcome:
         return f"interrupted by {self.interrupted} at t = {self.time_s:.3f} s"
 
 
+#: A full garbage collection before every FULL_COLLECT_EVERY-th simulation of a process.
+FULL_COLLECT_EVERY = 8
+_simulations = [0]
+
+
+def _collect_before_freeze() -> None:
+    """Collect the young generations, and everything every FULL_COLLECT_EVERY-th call."""
+    gc.collect() if _simulations[0] % FULL_COLLECT_EVERY == 0 else gc.collect(1)
+    _simulations[0] += 1
+
+
 def make_simulator(diagram: Diagram, settings: SimulatorSettings) -> Simulator:
     """A ``Simulator`` of ``diagram`` with ``settings`` applied."""
     simulator = Simulator(diagram)
@@ -170,9 +181,12 @@ def simulate(
         return EventStatus.ReachedTermination(diagram, reason)
 
     simulator.set_monitor(monitor)
-    # A full garbage collection over pydrake's ~10⁵ tracked objects stalls a control step by
-    # ~30 ms; nothing built so far is garbage, so move it out of the collector's reach.
-    gc.collect()
+    # A full garbage collection over pydrake's ~1.5·10⁵ tracked objects stalls a control step by
+    # ~30 ms; nothing built so far is garbage, so move it out of the collector's reach. The full
+    # collection before freezing costs as much (35–50 ms, 5 % of a 25 s RTI run, measured in a
+    # campaign worker), so a process running many simulations pays it only every
+    # FULL_COLLECT_EVERY runs and collects the young generations otherwise.
+    _collect_before_freeze()
     gc.freeze()
     start = time.perf_counter()
     failure = None
@@ -190,6 +204,22 @@ def simulate(
         progress(root.get_time())
     interrupted = signal.Signals(received[0]).name if received else None
     return Outcome(simulator, stopped[0] if stopped else None, failure, wall, interrupted)
+
+
+def release_systems(diagram: Diagram) -> None:
+    """Drop what the diagram's Python systems hold, once a run is written and done with them.
+
+    pydrake 1.51 cannot free a ``LeafSystem`` written in Python: the C++ system keeps its port
+    callbacks (bound methods), which keep the Python system alive in a cycle the garbage
+    collector cannot see (Drake issues #22515 and #24162). A process that runs many simulations
+    (a campaign worker) grew ~3 MB per 2 s tilt run; emptying each Python system's attributes
+    after the run frees its programs, tables and models, leaving ~0.8 MB per run (measured with
+    ``benchmarks/bench_campaign.py --long``). Do not use the diagram's systems afterwards.
+    """
+    for system in diagram.GetSystems():
+        attributes = getattr(system, "__dict__", None)
+        if attributes is not None:
+            attributes.clear()
 
 
 def collect_logs(

@@ -112,9 +112,14 @@ def check_input_vector(system: str, port: str, value: np.ndarray, size: int) -> 
     wrong size in tests and NaN values propagating from an upstream block, which would otherwise
     turn the plant state silently into NaN.
     """
-    arr = np.asarray(value, dtype=float)
+    # Called ~30 000 times per 25 s tilt run: a float64 array is used as is, and one dot product
+    # (NaN or inf if any entry is) screens finiteness before the exact element-wise check.
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        arr = value
+    else:
+        arr = np.asarray(value, dtype=float)
     if arr.shape != (size,):
         raise ConfigError(f"{system}: input '{port}' must have size {size}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not math.isfinite(arr.dot(arr)) and not np.isfinite(arr).all():
         raise ConfigError(f"{system}: input '{port}' is not finite: {plain_number(arr)}")
     return arr

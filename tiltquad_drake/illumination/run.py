@@ -30,7 +30,7 @@ import numpy as np
 
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
 from tiltquad_drake.core.output import staged_run_dir
-from tiltquad_drake.core.simulation import collect_logs, simulate
+from tiltquad_drake.core.simulation import collect_logs, release_systems, simulate
 from tiltquad_drake.core.validation import require_positive
 from tiltquad_drake.core.vehicle import Progress, RunResult
 from tiltquad_drake.illumination.control.linear_model import grid_yaw
@@ -69,7 +69,8 @@ def run_illumination(
     ``meshcat``, or a short-lived loopback one).
     """
     with staged_run_dir(out_dir) as stage:  # checked and locked before the simulation
-        result = _run_into(scenario, stage, duration_s, progress, figures, replay, meshcat)
+        result, diagram = _run_into(scenario, stage, duration_s, progress, figures, replay, meshcat)
+    release_systems(diagram)  # pydrake cannot free Python systems: free what they hold
     result.files = [pathlib.Path(out_dir) / f.relative_to(stage) for f in result.files]
     return result
 
@@ -82,7 +83,7 @@ def _run_into(
     figures: bool,
     replay: bool,
     meshcat: Any,
-) -> RunResult:
+) -> tuple[RunResult, Any]:
     config = scenario.illumination
     config.validate()
     duration = scenario.simulation_duration if duration_s is None else duration_s
@@ -149,7 +150,7 @@ def _run_into(
 
         publish_illumination_run(meshcat, log, meta, html_path=out_dir / "replay.html")
         files.append(out_dir / "replay.html")
-    return RunResult(log, meta, metrics, files)
+    return RunResult(log, meta, metrics, files), systems.diagram
 
 
 def collect_log(

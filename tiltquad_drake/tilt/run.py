@@ -28,7 +28,7 @@ from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
 from tiltquad_drake.core.log_format import pack_meta
 from tiltquad_drake.core.output import staged_run_dir
-from tiltquad_drake.core.simulation import collect_logs, simulate
+from tiltquad_drake.core.simulation import collect_logs, release_systems, simulate
 from tiltquad_drake.core.vehicle import Progress, RunResult
 from tiltquad_drake.tilt.diagram import TiltDiagram, build_tilt_diagram
 from tiltquad_drake.tilt.dynamics import hover_state
@@ -144,9 +144,10 @@ def run_tilt(
 ) -> RunResult:
     """Simulate ``scenario`` and write log, timing, metrics, figures and replay into ``out_dir``."""
     with staged_run_dir(out_dir) as stage:  # checked and locked before the simulation
-        result = _run_into(
+        result, diagram = _run_into(
             scenario, stage, duration_s, progress, figures, replay, meshcat, build_options
         )
+    release_systems(diagram)  # pydrake cannot free Python systems: free what they hold
     result.files = [Path(out_dir) / f.relative_to(stage) for f in result.files]
     return result
 
@@ -160,7 +161,7 @@ def _run_into(
     replay: bool,
     meshcat: Any,
     build_options: dict[str, Any],
-) -> RunResult:
+) -> tuple[RunResult, Any]:
     tilt = scenario.tilt
     duration = scenario.simulation_duration if duration_s is None else duration_s
     built, log, facts = simulate_tilt(
@@ -218,4 +219,4 @@ def _run_into(
 
         publish_run(meshcat, log, meta, html_path=out_dir / "replay.html")
         files.append(out_dir / "replay.html")
-    return RunResult(log, meta, metrics, files)
+    return RunResult(log, meta, metrics, files), built.diagram
