@@ -211,10 +211,11 @@ def release_systems(diagram: Diagram) -> None:
 
     pydrake 1.51 cannot free a ``LeafSystem`` written in Python: the C++ system keeps its port
     callbacks (bound methods), which keep the Python system alive in a cycle the garbage
-    collector cannot see (Drake issues #22515 and #24162). A process that runs many simulations
-    (a campaign worker) grew ~3 MB per 2 s tilt run; emptying each Python system's attributes
-    after the run frees its programs, tables and models, leaving ~0.8 MB per run (measured with
-    ``benchmarks/bench_campaign.py --long``). Do not use the diagram's systems afterwards.
+    collector cannot see (RobotLocomotion/drake#22515 and #24162 on GitHub). A process that
+    runs many simulations (a campaign worker) grew ~3 MB per 2 s tilt run; emptying each Python
+    system's attributes after the run frees its programs, tables and models, leaving ~0.4 MB
+    per run (measured with ``benchmarks/bench_campaign.py --long 1000``). Do not use the
+    diagram's systems afterwards.
     """
     for system in diagram.GetSystems():
         attributes = getattr(system, "__dict__", None)
