@@ -192,6 +192,29 @@ def test_class1_cli_exits_130_or_143_with_one_line(sig, code, tmp_path):
     assert metrics["interrupted"] == signal.Signals(sig).name and not metrics["completed"]
 
 
+def test_class1_ctrl_c_ends_a_live_replay_with_one_line(tmp_path):
+    """Class 1: Ctrl-C during a live replay (Meshcat on localhost) ends it with one line and
+    exit 130, no traceback."""
+    run = tmp_path / "run"
+    assert simulate_main([str(short_tilt(tmp_path)), "--out", str(run), *QUICK]) == 0
+    process = subprocess.Popen(
+        [TILTQUAD, "replay", str(run / "log.npz"), "--wait", "0", "--speed", "0.05",
+         "--no-hold"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+    )  # fmt: skip
+    try:
+        first = process.stdout.readline()  # "Meshcat: http://localhost:PORT": playing now
+        assert first.startswith("Meshcat:"), first
+        time.sleep(1.0)
+        process.send_signal(signal.SIGINT)
+        _, stderr = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130
+    lines = [x for x in stderr.strip().splitlines() if not x.startswith("INFO:drake:Meshcat")]
+    assert lines == ["tiltquad replay: interrupted (Ctrl-C)"], stderr
+
+
 def test_class1_a_folder_never_mixes_two_runs(tmp_path):
     """Class 1: a second run into a folder replaces it whole (no figure of the first run is
     left beside the second run's log), and an exception while writing leaves the first run's
