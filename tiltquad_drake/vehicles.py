@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any, Self
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.limits import require_duration
 from tiltquad_drake.core.scenario import load_typed, read_text
 from tiltquad_drake.core.simulator_settings import SimulatorSettings
-from tiltquad_drake.core.limits import require_duration
 from tiltquad_drake.core.validation import require_plain_name, require_positive
 from tiltquad_drake.core.vehicle import Vehicle
 from tiltquad_drake.illumination.scenario import IlluminationScenario
