@@ -6,8 +6,9 @@ name: tilt_ekf_dropout
 random_seed: 0
 simulation_duration: 25.0
 # The integrator stops at every IMU sample (2.5 ms) anyway: fixed 2.5 ms RK2 steps are as
-# accurate there as the default error-controlled RK3 (position at 20 s 1.5 µm apart, measured
-# on this flight) and need one evaluation of the plant chain less per step.
+# accurate there as the default error-controlled RK3 (measured on tilt_ekf: positions at most
+# 42 µm apart over the flight, 1.5 µm at 20 s) and need one evaluation of the plant chain less
+# per step (4.3 s → 3.6 s of wall time with rti).
 simulator: {integration_scheme: runge_kutta2, use_error_control: false, max_step_size: 0.0025}
 tilt:
   wind: {mode: none}

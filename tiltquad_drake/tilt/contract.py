@@ -56,7 +56,11 @@ class TiltVehicle(Vehicle):
     """The tilting quadrotor with NMPC in the room."""
 
     name = "tilt"
-    rendered_diagrams = {"tilt_open_loop": "tilt_open_loop", "tilt_nmpc": "tilt_nominal"}
+    rendered_diagrams = {
+        "tilt_open_loop": "tilt_open_loop",
+        "tilt_nmpc": "tilt_nominal",
+        "tilt_ekf": "tilt_ekf",
+    }
     runner = "tiltquad_drake.tilt.run:run_tilt"
     publisher = "tiltquad_drake.tilt.scene.animation:publish_run"
     player = "tiltquad_drake.tilt.scene.replay:play_live"

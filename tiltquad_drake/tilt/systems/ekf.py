@@ -82,8 +82,8 @@ class EkfConfig:
     initial_velocity_sigma_m_s: float = 0.01
     initial_attitude_sigma_rad: float = 0.01
     initial_force_sigma_n: float = 0.5
-    # Tuned on tilt_ekf.yaml for consistency (docs/results.md#estimation): with these, every
-    # error component's mean e²/σ² is within 0.86–1.4 of its ideal 1 after the first 2 s.
+    # Tuned on tilt_ekf.yaml for consistency (docs/sources.md#estimation-sensors-and-filter):
+    # with these, every error group's mean e²/σ² is 0.87–1.16 (ideally 1) after the first 2 s.
     velocity_noise: float = 0.0
     force_walk: float = 0.1
     gate_probability: float = 0.999
