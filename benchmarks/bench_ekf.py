@@ -17,7 +17,7 @@ Each case runs in a fresh subprocess (its own JIT/cache loading):
   sample, the first difference is what the sensors, the filter and the cancellation cost, the
   second what the integrator's 2.5 ms steps cost (the plant chain and the per-step checks).
 
-The issue's targets: the filter ≤ 50 µs per IMU sample (median), the ``tilt_ekf`` run with
+The targets: the filter ≤ 50 µs per IMU sample (median), the ``tilt_ekf`` run with
 ``rti`` ≤ 4 s of wall time on this 2-core machine.
 """
 
