@@ -11,7 +11,7 @@ import json
 
 import pytest
 
-from tests.golden.record import DURATION_S, GOLDEN, digest, scenario_files
+from tests.golden.record import DURATION_S, GOLDEN, digest, scenario_files, simulate_args
 from tiltquad_drake.core.cli import simulate_main
 
 RECORDED = json.loads(GOLDEN.read_text())
@@ -25,17 +25,7 @@ def test_every_scenario_is_recorded() -> None:
 @pytest.mark.parametrize("path", scenario_files(), ids=lambda p: p.stem)
 def test_log_and_metrics_match_golden(path, tmp_path) -> None:
     out = tmp_path / path.stem
-    argv = [
-        str(path),
-        "--duration",
-        str(DURATION_S),
-        "--out",
-        str(out),
-        "--no-figures",
-        "--no-replay",
-        "--quiet",
-    ]
-    assert simulate_main(argv) == 0
+    assert simulate_main(simulate_args(path, out)) == 0
     got, want = digest(out), RECORDED["runs"][path.stem]
     moved = sorted(k for k in want["arrays"] if got["arrays"].get(k) != want["arrays"][k])
     assert not moved, f"signals that changed: {moved}"

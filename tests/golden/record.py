@@ -57,6 +57,12 @@ def digest(run_dir: Path) -> dict:
     }
 
 
+def simulate_args(path: Path, out: Path) -> list[str]:
+    """The ``simulate`` arguments of a golden run of scenario ``path`` into folder ``out``."""
+    return [str(path), "--duration", str(DURATION_S), "--out", str(out), "--no-figures",
+            "--no-replay", "--quiet"]  # fmt: skip
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repo", type=Path, default=REPO, help="checkout whose code to run")
@@ -65,18 +71,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for path in scenario_files(args.repo):
             out = Path(tmp) / path.stem
-            command = [
-                sys.executable,
-                str(args.repo / "scripts" / "simulate.py"),
-                str(path),
-                "--duration",
-                str(DURATION_S),
-                "--out",
-                str(out),
-                "--no-figures",
-                "--no-replay",
-                "--quiet",
-            ]
+            script = str(args.repo / "scripts" / "simulate.py")
+            command = [sys.executable, script, *simulate_args(path, out)]
             subprocess.run(command, check=True, cwd=args.repo)
             golden["runs"][path.stem] = digest(out)
             print(path.stem, golden["runs"][path.stem]["log_sha256"][:16], flush=True)
