@@ -118,7 +118,15 @@ class RotorWrench(LeafSystem):
         self._a_c, self._a_s = allocation_basis(self._params, self._layout)
         self._speed_port = self.DeclareVectorInputPort("rotor_speed_squared", 4)
         self._tilt_port = self.DeclareVectorInputPort("tilt_angles", 4)
-        self._wrench_port = self.DeclareVectorOutputPort("wrench", 6, self._calc_wrench)
+        # The wrench depends on the two inputs only: declaring that lets Drake keep it between
+        # the integrator's stages and steps while the (zero-order-held) commands do not change,
+        # instead of recomputing it at every derivative evaluation (all_sources by default).
+        self._wrench_port = self.DeclareVectorOutputPort(
+            "wrench",
+            6,
+            self._calc_wrench,
+            prerequisites_of_calc={self._speed_port.ticket(), self._tilt_port.ticket()},
+        )
 
     @property
     def allocation_layout(self) -> str:
