@@ -37,6 +37,12 @@ from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
 from tiltquad_drake.tilt.systems.safety import CLEARANCE
 from tiltquad_drake.vehicles import Scenario, simulator_settings
 
+#: The stop rule skips the full clearance while its lower bound from the last full check
+#: (:meth:`~tiltquad_drake.tilt.systems.safety.SafetyMonitor.clearance_lower_bound`) exceeds
+#: this (m): far above the rounding of a clearance in a 10 m room (~1e-15 m), far below any
+#: clearance that matters, so a step in contact is never skipped.
+BOUND_MARGIN_M = 1e-9
+
 
 def initial_state(scenario: Scenario, room: Room = DEFAULT_ROOM) -> np.ndarray:
     """The 13-state the run starts from: at rest, level, at the initial position."""
@@ -79,18 +85,27 @@ def simulate_tilt(
     # is checked on the controller's grid, as often as a truth-fed run's steps are (25 ms),
     # not at all ten steps (the check costs more than a step of the plant).
     grid_s = tilt.nmpc.sample_period_s if tilt.estimation_mode == "ekf" else None
+    state_port = built.plant.GetOutputPort("state")
+    last: tuple[np.ndarray, float] | None = None  # state and clearance of the last full check
 
     def stop(context: Any) -> str | None:
-        nonlocal collision
+        nonlocal collision, last
+        if collision is not None:  # the first contact is recorded either way
+            return None
         if grid_s is not None:
             u = context.get_time() / grid_s
             if abs(u - round(u)) > 1e-6:
                 return None
+        p = state_port.Eval(built.plant.GetMyContextFromRoot(context))
+        # Exact pre-check: contact is impossible while the bound from the last full check is
+        # positive (BOUND_MARGIN_M covers rounding), so skip the full clearance.
+        if last is not None and built.safety.clearance_lower_bound(*last, p) > BOUND_MARGIN_M:
+            return None
         clearance = safety_port.Eval(built.safety.GetMyContextFromRoot(context))[CLEARANCE]
-        if clearance > 0.0 or collision is not None:  # the first contact is recorded either way
+        last = (p.copy(), float(clearance))
+        if clearance > 0.0:
             return None
         t = context.get_time()
-        p = built.plant.GetOutputPort("state").Eval(built.plant.GetMyContextFromRoot(context))
         collision = {"time": float(t), "obstacle": built.safety.obstacle_at(p[0:3], p[6:10])}
         return f"collision at t = {t:.3f} s" if tilt.safety.stop_on_collision else None
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
@@ -63,6 +65,8 @@ class SafetyMonitor(LeafSystem):
             self._shape = VehicleShape(
                 "reference", config.collision_radius_m, config.collision_half_height_m, False
             )
+        # √2 D π/2: the clearance's slope in the body z axis (see clearance_lower_bound).
+        self._attitude_slope = math.sqrt(2.0) * math.hypot(*self._shape[1:3]) * math.pi / 2.0
         self._radii = np.array([config.collision_radius_m, tip_radius_m, 0.0])
         self._half_heights = np.array([config.collision_half_height_m] * 2 + [0.0])
         # The physical shape's near margins: the reference rule's, less the reference cylinder.
@@ -85,6 +89,31 @@ class SafetyMonitor(LeafSystem):
         if not s.oriented:
             return s.radius_m, s.half_height_m
         return oriented_extent_kernel(s.radius_m, s.half_height_m, *map(float, quaternion))
+
+    def clearance_lower_bound(
+        self, state0: np.ndarray, clearance0: float, state: np.ndarray
+    ) -> float:
+        """A lower bound (m) on the clearance (column 0 of ``safety``) at ``state``, given the
+        clearance ``clearance0`` computed at ``state0`` (13-states as the port reads them).
+
+        Exact reasoning, no tuning: every column of :meth:`Room.distances
+        <tiltquad_drake.tilt.room.Room.distances>` is 1-Lipschitz in the centre p and in
+        (−r, −h) jointly (plane distances, and the distance of a quadrant in (horizontal,
+        vertical) box distances), so the clearance falls by at most |Δp| + |(Δr, Δh)|. For the
+        ``physical`` shape the enclosing cylinder's radius and half-height are functions of the
+        body z axis's tilt t with slopes at most D = √(R² + h²) (:func:`oriented_extent_kernel`),
+        and t changes by at most the angle φ between the two axes, φ = 2 asin(|Δa|/2) ≤ (π/2)|Δa|
+        for unit axes a: the bound is clearance0 − |Δp| − √2 D (π/2) |Δa|. Non-finite states give
+        NaN (no bound).
+        """
+        dp = state[POSITION] - state0[POSITION]
+        bound = clearance0 - math.sqrt(float(dp @ dp))
+        if self._shape.oriented:
+            a = _body_z_axis(state[QUATERNION])
+            b = _body_z_axis(state0[QUATERNION])
+            chord = math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+            bound -= self._attitude_slope * chord
+        return bound
 
     def _clearances(self, x: np.ndarray) -> tuple[float, bool, float]:
         # One vectorised call for the three shapes (collision shape, tip cylinder, point):
@@ -117,3 +146,13 @@ class SafetyMonitor(LeafSystem):
         q = np.array([1.0, 0.0, 0.0, 0.0]) if quaternion is None else quaternion
         r, h = self.shape_extent(q)
         return self._room.cylinder_clearance(position_m, r, h).obstacle
+
+
+def _body_z_axis(q: np.ndarray) -> tuple[float, float, float]:
+    # The unit body z axis in the world frame, as oriented_extent_kernel computes it.
+    qw, qx, qy, qz = (float(v) for v in q)
+    ax = 2.0 * (qx * qz + qw * qy)
+    ay = 2.0 * (qy * qz - qw * qx)
+    az = 1.0 - 2.0 * (qx * qx + qy * qy)
+    n = math.sqrt(ax * ax + ay * ay + az * az)
+    return ax / n, ay / n, az / n
