@@ -20,10 +20,13 @@ per configuration, so nothing is skipped. Per configuration:
 ``--long-duration`` 2 s: the default campaign's base scenario, RTI, Gaussian wind, one seed per
 run) on 2 local workers, and reports runs per minute, each worker process's resident memory
 (RSS) after warm-up and at the end (and its peak among samples every 5 s), crashes (runs that
-failed, worker processes that were replaced) and the load average before and after.
+failed, worker processes replaced other than by recycling) and the load average before and
+after. The workers are recycled every ``--recycle-runs`` runs each (default
+:data:`~tiltquad_drake.campaign.execute.RECYCLE_RUNS`; 0: never), as a campaign's own
+LocalCluster is; ``workers_recycled`` counts those restarts.
 
     python benchmarks/bench_campaign.py [--runs 20] [--workers 1,2] [--serial] [--campaign F]
-    python benchmarks/bench_campaign.py --long 1000 [--long-duration 2.0]
+    python benchmarks/bench_campaign.py --long 1000 [--long-duration 2.0] [--recycle-runs 100]
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ from typing import Any
 import psutil
 
 from tiltquad_drake.campaign import load_campaign, run_campaign
-from tiltquad_drake.campaign.execute import local_cluster
+from tiltquad_drake.campaign.execute import RECYCLE_RUNS, local_cluster
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT = REPO / "diagrams" / "campaign_tilt_robustness.yaml"
@@ -133,7 +136,9 @@ def _warm_run(scenario: Any) -> None:
     run_spec(scenario)
 
 
-def long_campaign(runs: int, duration_s: float, workers: int = 2) -> dict[str, Any]:
+def long_campaign(
+    runs: int, duration_s: float, workers: int = 2, recycle_runs: int = RECYCLE_RUNS
+) -> dict[str, Any]:
     """One campaign of ``runs`` short runs: throughput, worker memory, crashes."""
     from tiltquad_drake.campaign import parse_campaign
 
@@ -168,12 +173,12 @@ def long_campaign(runs: int, duration_s: float, workers: int = 2) -> dict[str, A
 
             sampler = threading.Thread(target=sample, daemon=True)
             sampler.start()
-            ex = run_campaign(campaign, out, client=client)
+            ex = run_campaign(campaign, out, client=client, recycle_runs=recycle_runs)
             stop.set()
             sampler.join()
             rss_end = client.run(_rss_mb)
-            pids_end = client.run(_pid)
-    replaced = len(set(pids_start.values()) - set(pids_end.values()))
+    # Processes that ran runs beyond the first ones and their planned replacements: crashes.
+    replaced = max(len(ex.worker_ids) - len(pids_start) - ex.workers_recycled, 0)
     return {
         "benchmark": "campaign_long",
         "runs": ex.executed,
@@ -183,14 +188,19 @@ def long_campaign(runs: int, duration_s: float, workers: int = 2) -> dict[str, A
         "runs_per_minute": round(ex.runs_per_minute, 1),
         "mean_run_time_s": round(ex.run_time_sum_s / ex.executed, 3),
         "failed_runs": ex.failed,
+        "recycle_runs": ex.recycle_runs,
+        "workers_recycled": ex.workers_recycled,
         "worker_processes_replaced": replaced,
         "crashes": ex.failed + replaced,
         "worker_rss_mb_start": sorted(round(v, 1) for v in rss_start.values()),
         "worker_rss_mb_end": sorted(round(v, 1) for v in rss_end.values()),
-        "worker_rss_mb_peak": sorted(round(max(v), 1) for v in samples.values()),
-        "worker_rss_growth_mb": sorted(
-            round(rss_end[w] - rss_start[w], 1) for w in rss_end if w in rss_start
-        ),
+        # Recycled workers have new addresses: the highest sample of any worker process.
+        "worker_rss_mb_peak": round(max((max(v) for v in samples.values()), default=0.0), 1),
+        # The i-th largest at the end less the i-th largest at the start.
+        "worker_rss_growth_mb": [
+            round(b - a, 1)
+            for a, b in zip(sorted(rss_start.values()), sorted(rss_end.values()), strict=False)
+        ],
         "load_average_before": [round(x, 2) for x in load_before],
         "load_average_after": [round(x, 2) for x in os.getloadavg()],
     }
@@ -206,9 +216,12 @@ def main() -> None:
     p.add_argument("--long", type=int, default=None, metavar="N",
                    help="one long campaign of N short runs (e.g. 1000) on 2 workers")  # fmt: skip
     p.add_argument("--long-duration", type=float, default=2.0, help="seconds per long-run run")
+    p.add_argument("--recycle-runs", type=int, default=RECYCLE_RUNS,
+                   help="long campaign: runs per worker between restarts (0: never)")  # fmt: skip
     args = p.parse_args()
     if args.long is not None:
-        print(json.dumps(long_campaign(args.long, args.long_duration), indent=2))
+        report = long_campaign(args.long, args.long_duration, recycle_runs=args.recycle_runs)
+        print(json.dumps(report, indent=2))
         return
     campaign = load_campaign(args.campaign, limit=args.runs, duration_s=args.duration)
     counts = ([0] if args.serial else []) + [int(w) for w in args.workers.split(",")]

@@ -245,3 +245,40 @@ def test_class5_ctrl_c_is_one_line_without_a_distributed_traceback(cluster, tmp_
 
     with Client(cluster.address, timeout="10s") as client:
         wait_until(lambda: not any(client.processing().values()), 60, "the cluster to idle")
+
+
+def test_class5_recycled_workers_lose_and_repeat_nothing(cluster, tmp_path):
+    """Class 5: worker recycling (``recycle_runs``) on the LocalCluster and on a real cluster's
+    nanny-managed workers: batches of one run per worker, the workers restarted between them,
+    every run stored once with the same results as without recycling, and the runs spread over
+    fresh processes."""
+    campaign = load_campaign(campaign_file(tmp_path, runs=5, duration_s=0.5))
+    plain = run_campaign(campaign, tmp_path / "plain", workers=0)
+    with local_cluster(2) as client:
+        local = run_campaign(campaign, tmp_path / "local", client=client, recycle_runs=1)
+    remote = run_campaign(campaign, tmp_path / "remote", scheduler=cluster.address,
+                          recycle_runs=1)  # fmt: skip
+    assert plain.workers_recycled == 0 and plain.recycle_runs == 0
+    for execution, out in ((local, "local"), (remote, "remote")):
+        # 5 runs in batches of 2 (one per worker): 3 batches, 2 restarts of 2 workers.
+        assert execution.executed == 5 and execution.failed == 0
+        assert execution.recycle_runs == 1 and execution.workers_recycled == 4
+        assert len(execution.worker_ids) >= 4  # runs on at least 4 distinct processes
+        runs = stored(tmp_path / out)
+        assert sorted(runs) == sorted(campaign.unique_keys())
+        for key in campaign.unique_keys():
+            assert physics(tmp_path / out, key) == physics(tmp_path / "plain", key)
+    cluster.wait_for_workers(2, timeout=60)
+
+
+def test_class5_recycling_is_off_on_a_given_cluster_and_checked(cluster, tmp_path):
+    """Class 5: a cluster the campaign did not start is not restarted unless asked, and a bad
+    ``recycle_runs`` names the field."""
+    from tiltquad_drake.core.errors import ConfigError
+
+    campaign = load_campaign(campaign_file(tmp_path, runs=2, duration_s=0.5))
+    remote = run_campaign(campaign, tmp_path / "remote", scheduler=cluster.address)
+    assert remote.recycle_runs == 0 and remote.workers_recycled == 0
+    for bad in (-1, 1.5, "10"):
+        with pytest.raises(ConfigError, match="recycle_runs"):
+            run_campaign(campaign, tmp_path / "bad", workers=0, recycle_runs=bad)

@@ -46,6 +46,13 @@ from tiltquad_drake.campaign.store import RunStore
 Progress = Callable[[int, int, dict[str, Any] | None], None]
 #: Longest wait for a scheduler to answer (s), connection and handshake together.
 CONNECT_TIMEOUT_S = 3.0
+#: Runs per worker between restarts of the workers of a ``LocalCluster`` the campaign starts
+#: (``recycle_runs``): pydrake 1.51 never frees a Python ``LeafSystem`` (RobotLocomotion/drake
+#: GitHub issues 22515 and 24162), so a worker process grows ~0.4 MB per run however well the
+#: runs release what they hold. A judgement: 100 runs bound the growth to ~40 MB per worker,
+#: and a restart (the nanny starts a fresh process, which imports pydrake again: a few seconds)
+#: costs a few % of 100 runs of 25 s flights.
+RECYCLE_RUNS = 100
 #: ``[tcp://|tls://]HOST:PORT``, the scheduler addresses a campaign accepts.
 ADDRESS = re.compile(r"^(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9a-fA-F:]+\]|[^\s:/\[\]]+):"
                      r"(?P<port>[0-9]{1,5})/?$")  # fmt: skip
@@ -112,6 +119,8 @@ class Execution:
     run_time_sum_s: float  # Σ of the executed runs' own wall times
     worker_ids: list[str]
     started: str
+    recycle_runs: int = 0  # runs per worker between worker restarts (0: never restarted)
+    workers_recycled: int = 0  # worker processes restarted on purpose (not crashes)
 
     @property
     def runs_per_minute(self) -> float | None:
@@ -138,16 +147,29 @@ def run_campaign(
     progress: Progress | None = None,
     retry_failed: bool = False,
     keep_logs: bool = False,
+    recycle_runs: int | None = None,
 ) -> Execution:
     """Execute the runs of ``campaign`` not yet stored in ``out_dir``; return what was done.
 
     ``client`` (a ``distributed.Client``) overrides ``workers``/``scheduler``: tests share one.
     ``retry_failed`` runs stored failures again; ``keep_logs`` stores each run's ``log.npz``.
+    ``recycle_runs``: the runs go out in batches of that many runs per worker, and the workers
+    are restarted by their nannies between batches (``Client.restart_workers``), which bounds
+    their memory; nothing is lost or run twice (a batch is complete and stored before the
+    restart). None: :data:`RECYCLE_RUNS` on the ``LocalCluster`` started here, never on a
+    cluster or client given (its workers are not this campaign's to restart); 0: never.
     """
     if workers is not None and (not isinstance(workers, int) or workers < 0):
         from tiltquad_drake.core.errors import ConfigError
 
         raise ConfigError(f"workers must be an integer >= 0, got {workers!r}")
+    if recycle_runs is not None and (not isinstance(recycle_runs, int) or recycle_runs < 0):
+        from tiltquad_drake.core.errors import ConfigError
+
+        raise ConfigError(f"recycle_runs must be an integer >= 0, got {recycle_runs!r}")
+    if recycle_runs is None:
+        recycle_runs = RECYCLE_RUNS if client is None and scheduler is None else 0
+    recycled = 0
     store = RunStore(out_dir)
     first: dict[str, RunSpec] = {}
     for spec in campaign.runs:
@@ -186,7 +208,7 @@ def run_campaign(
             n_workers = len(active.scheduler_info().get("workers", {}))
             address = str(active.scheduler.address)
             begin()
-            _run_on(active, pending, keep_logs, finish)
+            recycled = _run_on(active, pending, keep_logs, finish, recycle_runs)
             end = time.perf_counter()
     execution = Execution(
         campaign=campaign.name,
@@ -202,6 +224,8 @@ def run_campaign(
         run_time_sum_s=sum(r.get("run_wall_time_s") or 0.0 for r in records),
         worker_ids=sorted({r["worker"] for r in records if r.get("worker")}),
         started=started,
+        recycle_runs=recycle_runs if n_workers else 0,
+        workers_recycled=recycled,
     )
     facts = dataclasses.asdict(execution)
     facts.update(runs_per_minute=execution.runs_per_minute, concurrency=execution.concurrency)
@@ -214,6 +238,42 @@ def _run_on(
     pending: list[RunSpec],
     keep_logs: bool,
     finish: Callable[[RunSpec, dict[str, Any]], None],
+    recycle_runs: int = 0,
+) -> int:
+    """Run ``pending`` on ``client``'s workers, in batches of ``recycle_runs`` runs per worker
+    with the workers restarted between batches (0: one batch); return how many were restarted."""
+    total, start, restarted = len(pending), 0, 0
+    while start < total:
+        workers = list(client.scheduler_info().get("workers", {}))
+        size = recycle_runs * max(len(workers), 1) if recycle_runs else total
+        if start:
+            restarted += _restart(client, workers)
+        _run_batch(client, pending[start : start + size], keep_logs, finish, start, total)
+        start += size
+    return restarted
+
+
+def _restart(client: Any, workers: list[str]) -> int:
+    """Restart ``workers`` through their nannies (idle: their batch is stored); return how many
+    came back. A worker without a nanny, or one that does not come back, is left alone."""
+    try:
+        status = client.restart_workers(workers, raise_for_error=False)
+    except OSError:  # distributed's CommClosedError too
+        raise SchedulerLostError(
+            f"the Dask scheduler at {client.scheduler.address} went away while restarting "
+            "the workers between batches; the finished runs are stored: run the same command "
+            "against a new scheduler to resume"
+        ) from None
+    return sum(v == "OK" for v in status.values())
+
+
+def _run_batch(
+    client: Any,
+    pending: list[RunSpec],
+    keep_logs: bool,
+    finish: Callable[[RunSpec, dict[str, Any]], None],
+    before: int,
+    total: int,
 ) -> None:
     from distributed import as_completed
 
@@ -221,7 +281,6 @@ def _run_on(
         client.submit(run_spec, spec, keep_logs, key=f"campaign-run-{spec.key}", pure=False): spec
         for spec in pending
     }
-    total = len(futures)
     try:
         for future in as_completed(futures):
             spec = futures.pop(future)
@@ -231,8 +290,9 @@ def _run_on(
                 if _scheduler_lost(client, future, exc):
                     raise SchedulerLostError(
                         f"the Dask scheduler at {client.scheduler.address} went away after "
-                        f"{total - len(futures) - 1} of {total} runs; the finished runs are "
-                        "stored: run the same command against a new scheduler to resume"
+                        f"{before + len(pending) - len(futures) - 1} of {total} runs; the "
+                        "finished runs are stored: run the same command against a new "
+                        "scheduler to resume"
                     ) from None
                 record = failure_record(spec, exc)
             finish(spec, record)
