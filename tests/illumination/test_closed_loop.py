@@ -17,6 +17,7 @@ import pytest
 from pydrake.math import RollPitchYaw
 from pydrake.systems.primitives import LogVectorOutput
 
+from tests.illumination.cone_rays import cone_boundary_rays
 from tiltquad_drake.core.simulation import make_simulator
 from tiltquad_drake.illumination.control.constraints import IlluminationBoundWarning
 from tiltquad_drake.illumination.diagram import build_illumination_diagram
@@ -214,15 +215,7 @@ def _footprint_min_illuminance_at_unit_height(state, tilt, alpha, n=4001):
     """Brute force, independent of beam.py: the lowest illuminance over n rays of the cone's
     boundary at height 1 m (E scales exactly as 1/h²), the beam axis from Drake's roll-pitch-
     yaw of the logged attitude."""
-    R = RollPitchYaw(state[6], state[8], state[10]).ToRotationMatrix().matrix()
-    axis = R @ np.array([math.sin(tilt), 0.0, -math.cos(tilt)])
-    u = np.cross(axis, [0.3, 0.5, 0.8])
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
-    phase = np.linspace(0.0, 2 * math.pi, n)
-    rays = math.cos(alpha) * axis + math.sin(alpha) * (
-        np.cos(phase)[:, None] * u + np.sin(phase)[:, None] * v
-    )
+    rays = cone_boundary_rays(state, tilt, alpha, n)
     down = np.clip(-rays[:, 2], 0.0, 1.0)
     return float(np.min(1.0e4 * down**3))
 

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from pydrake.math import RollPitchYaw
 
+from tests.illumination.cone_rays import cone_boundary_rays
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.illumination.beam import (
     beam_axis_world,
@@ -113,15 +113,7 @@ def _footprint_by_rays(state, tilt_deg, half_angle_deg=6.0, n=20001):
     E = I0 cos ϑ / d² (ϑ from nadir, d the ray length). Returns (min E, the boundary point
     farthest from the point under the lamp)."""
     beta, alpha = math.radians(tilt_deg), math.radians(half_angle_deg)
-    R = RollPitchYaw(state[6], state[8], state[10]).ToRotationMatrix().matrix()
-    axis = R @ np.array([math.sin(beta), 0.0, -math.cos(beta)])
-    u = np.cross(axis, [0.3, 0.5, 0.8])
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
-    phase = np.linspace(0.0, 2 * math.pi, n)
-    rays = math.cos(alpha) * axis + math.sin(alpha) * (
-        np.cos(phase)[:, None] * u + np.sin(phase)[:, None] * v
-    )
+    rays = cone_boundary_rays(state, beta, alpha, n)
     h = state[4]
     down = -rays[:, 2]
     d = h / down
