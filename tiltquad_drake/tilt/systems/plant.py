@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.common.eigen_geometry import Quaternion
 from pydrake.common.value import AbstractValue
@@ -159,7 +161,10 @@ class TiltQuadrotorPlant(LeafSystem):
 
     def _calc_state(self, context: Context, output: BasicVector) -> None:
         x = context.get_continuous_state_vector().CopyToVector()
-        x[QUATERNION] /= np.linalg.norm(x[QUATERNION])
+        q = x[QUATERNION]
+        # What np.linalg.norm computes for a 1-D float vector (sqrt of the dot product), without
+        # its per-call dispatch: this runs ~7 000 times per 25 s run.
+        q /= math.sqrt(q.dot(q))
         output.SetFromVector(x)
 
     def _calc_pose(self, context: Context, output: AbstractValue) -> None:

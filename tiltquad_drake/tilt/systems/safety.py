@@ -69,6 +69,10 @@ class SafetyMonitor(LeafSystem):
         self._attitude_slope = math.sqrt(2.0) * math.hypot(*self._shape[1:3]) * math.pi / 2.0
         self._radii = np.array([config.collision_radius_m, tip_radius_m, 0.0])
         self._half_heights = np.array([config.collision_half_height_m] * 2 + [0.0])
+        # Reused per-call buffers (_clearances runs at every integrator step): the centre once
+        # per shape, and for the oriented shape the radii / half-heights with entry 0 replaced.
+        self._points = np.empty((3, 3))
+        self._radii_buf, self._halves_buf = self._radii.copy(), self._half_heights.copy()
         # The physical shape's near margins: the reference rule's, less the reference cylinder.
         self._near_shape = (
             config.near_lateral_m - DRONE_RADIUS_M,
@@ -122,9 +126,11 @@ class SafetyMonitor(LeafSystem):
         p = x[POSITION]
         radii, halves = self._radii, self._half_heights
         if self._shape.oriented:
-            radii, halves = radii.copy(), halves.copy()
+            radii, halves = self._radii_buf, self._halves_buf
             radii[0], halves[0] = self.shape_extent(x[QUATERNION])
-        d = self._room.distances(np.tile(p, (3, 1)), radii, halves)
+        points = self._points
+        points[:] = p
+        d = self._room.distances(points, radii, halves)
         if self._shape.oriented:
             near = near_surface_from_distances(d[0], *self._near_shape)
         else:
