@@ -97,7 +97,9 @@ def state_derivative(
     # ω × Jω written out: np.cross costs ~50 µs per call on 3-vectors here.
     gyro = np.array([wy * h[2] - wz * h[1], wz * h[0] - wx * h[2], wx * h[1] - wy * h[0]])
     wdot = inertia_inv @ (u[3:6] - gyro)
-    out = np.empty(STATE_SIZE, dtype=np.result_type(x, u, float))  # object for AutoDiffXd
+    f64 = np.float64
+    dtype = float if x.dtype == f64 and u.dtype == f64 else np.result_type(x, u, float)
+    out = np.empty(STATE_SIZE, dtype=dtype)  # object for AutoDiffXd
     out[POSITION] = x[VELOCITY]
     out[VELOCITY] = accel
     out[QUATERNION] = qdot

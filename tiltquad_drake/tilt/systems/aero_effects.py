@@ -123,6 +123,10 @@ class AerodynamicEffects(LeafSystem):
         self._ground_on = bool(ground_effect)
         self._ceiling_on = bool(ceiling_effect)
         self._ceiling = float(self._params.ceiling_height_m)
+        # Both factors are exactly 1 for 2ρ <= z and 2ρ <= h - z (the tests of the two factor
+        # functions): _calc_wrench skips the calls there, i.e. in most of every flight.
+        self._two_rho = 2.0 * float(self._params.rotor_radius_m)
+        self._both_on = self._ground_on and self._ceiling_on
         self._wrench_in = self.DeclareVectorInputPort("wrench", 6)
         self._state_in = self.DeclareVectorInputPort("state", STATE_SIZE)
         self._wrench_out = self.DeclareVectorOutputPort("wrench", 6, self._calc_wrench)
@@ -157,7 +161,11 @@ class AerodynamicEffects(LeafSystem):
         x = check_input_vector(
             "AerodynamicEffects", "state", self._state_in.Eval(context), STATE_SIZE
         )
-        k = self.thrust_factor(x[_HEIGHT])
+        z = x[_HEIGHT]
+        if self._both_on and z >= self._two_rho and self._ceiling - z >= self._two_rho:
+            output.SetFromVector(w)  # k = 1 (a NaN z fails the tests and goes below)
+            return
+        k = self.thrust_factor(z)
         if k != 1.0:
             w = w.copy()
             w[0:3] *= k
