@@ -35,6 +35,7 @@ planner warns (:class:`~tiltquad_drake.tilt.room.ClearanceWarning`).
 """
 
 import dataclasses
+import math
 import operator
 import warnings
 from typing import NamedTuple, Self
@@ -441,8 +442,18 @@ class WaypointPlanner(LeafSystem):
     # ---- Calc methods -----------------------------------------------------------------------
 
     def _calc_reference(self, context: Context, output: BasicVector) -> None:
-        u = np.array([(context.get_time() - self._t0) / self._Ts])
-        output.SetFromVector(self._lookup(u)[0])
+        # _lookup's steps on one float (the same IEEE operations, without the array overhead):
+        # round() rounds half to even as np.rint does, min/max clip a finite time as np.clip.
+        table = self._table
+        n = table.shape[0]
+        u = (context.get_time() - self._t0) / self._Ts
+        nearest = float(round(u))
+        if abs(u - nearest) < 1e-9:
+            u = nearest
+        u = min(max(u, 0.0), n - 1.0)
+        k = min(math.floor(u), n - 2)
+        frac = u - k
+        output.SetFromVector(table[k] * (1.0 - frac) + table[k + 1] * frac)
 
     def _calc_horizon(self, context: Context, output: BasicVector) -> None:
         u = (context.get_time() - self._t0) / self._Ts + self._offsets
