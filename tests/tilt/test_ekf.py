@@ -7,6 +7,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from tests.tilt.estimation_yaml import parse_ekf_scenario
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.tilt.dynamics import hover_state
 from tiltquad_drake.tilt.params import TiltQuadParams
@@ -205,15 +206,8 @@ def test_a_filter_that_rejects_every_fix_fuses_one_after_max_rejections():
     ],
 )
 def test_bad_filter_parameters_name_the_field(section, message):
-    text = f"""
-name: bad
-tilt:
-  estimation:
-    mode: ekf
-    {section}
-"""
     with pytest.raises(ConfigError, match=message):
-        parse_scenario(text)
+        parse_ekf_scenario(section)
 
 
 @pytest.mark.parametrize(

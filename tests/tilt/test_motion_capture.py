@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from tests.tilt.estimation_yaml import parse_ekf_scenario
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.quaternion import quat_from_axis_angle, quat_multiply
 from tiltquad_drake.tilt.dynamics import hover_state
@@ -19,7 +20,6 @@ from tiltquad_drake.tilt.systems.motion_capture import (
     MotionCapture,
     MotionCaptureConfig,
 )
-from tiltquad_drake.vehicles import parse_scenario
 
 
 def _fixes_over_time(config, times, seed=0, x=None):
@@ -111,15 +111,8 @@ def test_same_seed_same_fixes():
     ],
 )
 def test_bad_motion_capture_parameters_name_the_field(section, message):
-    text = f"""
-name: bad
-tilt:
-  estimation:
-    mode: ekf
-    {section}
-"""
     with pytest.raises(ConfigError, match=message):
-        parse_scenario(text)
+        parse_ekf_scenario(section)
 
 
 def test_direct_construction_checks_too():
