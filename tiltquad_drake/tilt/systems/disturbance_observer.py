@@ -79,7 +79,11 @@ class ForceDisturbanceObserver(LeafSystem):
         self._wrench = self.DeclareVectorInputPort("wrench", 6)
         self._xd = self.DeclareDiscreteState(_READY + 1)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
-        self.DeclareVectorOutputPort("wrench", 6, self._calc_wrench)
+        # Held between updates: without the explicit prerequisites Drake would recompute it,
+        # and everything downstream (allocator, rotor wrench), at every integrator stage.
+        self.DeclareVectorOutputPort(
+            "wrench", 6, self._calc_wrench, {self.xd_ticket(), self._wrench.ticket()}
+        )
         self.DeclareVectorOutputPort(
             "estimate", 3, self._calc_estimate, prerequisites_of_calc={self.xd_ticket()}
         )
