@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
@@ -13,7 +14,6 @@ from tiltquad_drake.tilt.room import (
     DRONE_HALF_HEIGHT_M,
     DRONE_RADIUS_M,
     Room,
-    near_surface_from_distances,
     oriented_extent_kernel,
 )
 from tiltquad_drake.tilt.safety_config import SafetyConfig, VehicleShape
@@ -69,15 +69,17 @@ class SafetyMonitor(LeafSystem):
         self._attitude_slope = math.sqrt(2.0) * math.hypot(*self._shape[1:3]) * math.pi / 2.0
         self._radii = np.array([config.collision_radius_m, tip_radius_m, 0.0])
         self._half_heights = np.array([config.collision_half_height_m] * 2 + [0.0])
-        # Reused per-call buffers (_clearances runs at every integrator step): the centre once
-        # per shape, and for the oriented shape the radii / half-heights with entry 0 replaced.
-        self._points = np.empty((3, 3))
+        # Reused per-call buffers (_clearances runs at every logged sample and full collision
+        # check): for the oriented shape the radii / half-heights with entry 0 replaced.
         self._radii_buf, self._halves_buf = self._radii.copy(), self._half_heights.copy()
-        # The physical shape's near margins: the reference rule's, less the reference cylinder.
-        self._near_shape = (
-            config.near_lateral_m - DRONE_RADIUS_M,
-            config.near_vertical_m - DRONE_HALF_HEIGHT_M,
-        )
+        self._room_data = room.kernel_data
+        # The near flag: for ``reference`` the authors' rule on the centre (row 2, the point);
+        # for ``physical`` the same margins less the reference cylinder, on the shape (row 0).
+        if self._shape.oriented:
+            self._near = (0, config.near_lateral_m - DRONE_RADIUS_M,
+                          config.near_vertical_m - DRONE_HALF_HEIGHT_M)  # fmt: skip
+        else:
+            self._near = (2, config.near_lateral_m, config.near_vertical_m)
         self._state = self.DeclareVectorInputPort("state", STATE_SIZE)
         self.DeclareVectorOutputPort("safety", 3, self._calc_safety)
 
@@ -120,22 +122,17 @@ class SafetyMonitor(LeafSystem):
         return bound
 
     def _clearances(self, x: np.ndarray) -> tuple[float, bool, float]:
-        # One vectorised call for the three shapes (collision shape, tip cylinder, point):
-        # this runs at every integrator step, and each call has a fixed NumPy overhead.
-        c = self._config
-        p = x[POSITION]
+        # One compiled call for the three shapes (collision shape, tip cylinder, point): the
+        # same values as Room.distances bit for bit (tests/tilt/test_safety_bound.py), without
+        # its ~50 µs of NumPy call overhead at each of the ~1000 logged samples of a run.
         radii, halves = self._radii, self._half_heights
         if self._shape.oriented:
             radii, halves = self._radii_buf, self._halves_buf
             radii[0], halves[0] = self.shape_extent(x[QUATERNION])
-        points = self._points
-        points[:] = p
-        d = self._room.distances(points, radii, halves)
-        if self._shape.oriented:
-            near = near_surface_from_distances(d[0], *self._near_shape)
-        else:
-            near = near_surface_from_distances(d[2], c.near_lateral_m, c.near_vertical_m)
-        return float(d[0].min()), bool(near), float(d[1].min())
+        clearance, near, tip = clearance_summary_kernel(
+            np.ascontiguousarray(x[POSITION]), radii, halves, *self._room_data, *self._near
+        )
+        return float(clearance), bool(near), float(tip)
 
     def _calc_safety(self, context: Context, output: BasicVector) -> None:
         x = self._state.Eval(context)
@@ -162,3 +159,42 @@ def _body_z_axis(q: np.ndarray) -> tuple[float, float, float]:
     az = 1.0 - 2.0 * (qx * qx + qy * qy)
     n = math.sqrt(ax * ax + ay * ay + az * az)
     return ax / n, ay / n, az / n
+
+
+@numba.njit(cache=True)
+def clearance_summary_kernel(
+    p, radii, halves, size, centers, wall_halves, near_row, lateral, vertical
+):  # noqa: ANN001, ANN201
+    """(min clearance of shape 0, near flag of shape ``near_row``, min clearance of shape 1) of
+    the vertical cylinders (radii[s], halves[s]) centred at ``p``: the minima over the columns
+    of :meth:`Room.distances <tiltquad_drake.tilt.room.Room.distances>` and the rule of
+    :func:`~tiltquad_drake.tilt.room.near_surface_from_distances`, with the same arithmetic in
+    the same order (so the same floats). ``size``, ``centers``, ``wall_halves``: the room's
+    :attr:`~tiltquad_drake.tilt.room.Room.kernel_data`."""
+    x, y, z = p[0], p[1], p[2]
+    X, Y, Z = size[0], size[1], size[2]
+    minima = np.empty(3)
+    near = False
+    for s in range(3):
+        r, h = radii[s], halves[s]
+        floor, ceiling = z - h, Z - z - h
+        least = min(floor, ceiling)
+        flagged = s == near_row
+        if flagged and (floor < vertical or ceiling < vertical):
+            near = True
+        for side in (x - r, X - x - r, y - r, Y - y - r):
+            least = min(least, side)
+            if flagged and side < lateral:
+                near = True
+        for w in range(centers.shape[0]):
+            qx = abs(x - centers[w, 0]) - wall_halves[w, 0]
+            qy = abs(y - centers[w, 1]) - wall_halves[w, 1]
+            qz = abs(z - centers[w, 2]) - wall_halves[w, 2]
+            horiz = np.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0) - r
+            vert = qz - h
+            d = np.hypot(max(horiz, 0.0), max(vert, 0.0)) + min(max(horiz, vert), 0.0)
+            least = min(least, d)
+            if flagged and d < lateral:
+                near = True
+        minima[s] = least
+    return minima[0], near, minima[1]
