@@ -40,6 +40,7 @@ import operator
 import warnings
 from typing import NamedTuple, Self
 
+import numba
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 from scipy.interpolate import CubicSpline
@@ -431,13 +432,10 @@ class WaypointPlanner(LeafSystem):
 
     def _lookup(self, u: np.ndarray) -> np.ndarray:
         """Linear interpolation of the table at fractional sample indices ``u``."""
-        n = self._table.shape[0]
-        nearest = np.rint(u)
-        u = np.where(np.abs(u - nearest) < 1e-9, nearest, u)  # exact samples at k·Ts
-        u = np.clip(u, 0.0, n - 1.0)
-        k = np.minimum(np.floor(u).astype(np.intp), n - 2)
-        frac = (u - k)[:, None]
-        return self._table[k] * (1.0 - frac) + self._table[k + 1] * frac
+        u = np.asarray(u, dtype=float)
+        out = np.empty((u.shape[0], self._table.shape[1]))
+        _interpolate_kernel(self._table, u, out)
+        return out
 
     # ---- Calc methods -----------------------------------------------------------------------
 
@@ -458,3 +456,22 @@ class WaypointPlanner(LeafSystem):
     def _calc_horizon(self, context: Context, output: BasicVector) -> None:
         u = (context.get_time() - self._t0) / self._Ts + self._offsets
         output.SetFromVector(self._lookup(u).reshape(-1))
+
+
+@numba.njit(cache=True)
+def _interpolate_kernel(table, u, out):  # noqa: ANN001, ANN202
+    """out[i] = the table linearly interpolated at fractional sample index u[i]: an index within
+    1e-9 of an integer is that sample exactly (the controller's instants k·Ts), and indices are
+    clipped to the table. Compiled: the horizon lookup runs at every controller step, and
+    NumPy's per-call overhead on (N, 13) arrays was most of its cost."""
+    n = table.shape[0]
+    for i in range(u.shape[0]):
+        v = u[i]
+        nearest = np.rint(v)
+        if abs(v - nearest) < 1e-9:
+            v = nearest
+        v = min(max(v, 0.0), n - 1.0)
+        k = min(int(np.floor(v)), n - 2)
+        frac = v - k
+        for j in range(table.shape[1]):
+            out[i, j] = table[k, j] * (1.0 - frac) + table[k + 1, j] * frac
