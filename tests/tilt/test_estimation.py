@@ -128,3 +128,63 @@ def test_replay_shows_the_estimate_as_a_translucent_ghost(tmp_path):
     np.testing.assert_allclose(np.array(drone[-1]["value"]), signals["state"][-1, 0:3], atol=1e-6)
     assert "/tiltquad/estimate/rotor_1" in anim
     assert meshcat.HasPath("/tiltquad/estimate/body")
+
+
+def _dropout_run(gap_start_s):
+    scenario = load_scenario(DIAGRAMS / "tilt_ekf_dropout.yaml")
+    scenario.tilt.nmpc.solver = "rti"
+    gaps = scenario.tilt.estimation.motion_capture.gaps
+    gaps[:] = [dataclasses.replace(gaps[0], start_s=gap_start_s)] if gap_start_s else []
+    scenario.tilt.validate()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        _, log, _ = simulate_tilt(scenario, duration_s=2.6)
+    return log
+
+
+def test_motion_capture_gap_grows_the_bound_which_holds_the_error():
+    # tilt_ekf_dropout with its 0.5 s gap moved to [1.5, 2.0) s. Over the gap the filter runs
+    # on the IMU: the position 3σ grows at every sample (measured 0.97 → 4.7 mm; without the
+    # gap it stays below 0.92 mm) and contains the true error on every axis (at most 0.73 of
+    # it, 2.2 mm), and the first fix after the gap cuts the bound to 0.30–0.43 of its peak.
+    # The error is far inside the 5 cm allowed, and the flown path stays within 1.5 mm of the
+    # same run without the gap.
+    log = _dropout_run(1.5)
+    t = log["time"]
+    sigma3 = 3.0 * np.sqrt(log["covariance_diagonal"][:, 0:3])
+    error = np.abs(log["estimation_error"][:, 0:3])
+    gap = (t > 1.5 + 1e-9) & (t < 2.0 + 0.01 + 1e-9)  # the last fix stamped before 2.0 s
+    assert gap.sum() == 20
+    assert np.all(np.diff(sigma3[gap], axis=0) > 0.0)
+    assert np.all(error[gap] <= sigma3[gap])
+    assert error[gap].max() < 0.05
+    after = np.flatnonzero(t > 2.05)[0]
+    assert np.all(sigma3[after] < 0.7 * sigma3[gap][-1])
+    without = _dropout_run(None)
+    assert np.all(3.0 * np.sqrt(without["covariance_diagonal"][gap, 0:3]) < sigma3[gap][-1] / 3)
+    flown = np.abs(log["state"][:, 0:3] - without["state"][:, 0:3]).max()
+    assert flown < 5e-3
+
+
+def _error_at(log, time_s):
+    k = np.searchsorted(log["time"], time_s - 1e-9)
+    return float(np.linalg.norm(log["state"][k, 0:3] - log["reference"][k, 0:3]))
+
+
+def test_flying_on_the_estimate_tracks_as_the_truth_fed_offset_free_run_at_20s():
+    # The whole 25 s path (about 4 s of wall time for the filter run). Flying on the EKF, whose
+    # force estimate makes the NMPC offset-free, against the truth-fed run made offset-free
+    # the same way (the disturbance observer on): within 1 cm at 20 s (measured 1.46 against
+    # 1.13 cm). The report's truth-fed controller, without the force estimate, is the worse
+    # one (measured 6.32 cm): the filter costs less than the offset it removes.
+    _, ekf, _ = _simulate("tilt_ekf", 20.0)
+    _, observer, _ = _simulate("tilt_nominal", 20.0, disturbance_observer=_observer_on())
+    _, report, _ = _simulate("tilt_nominal", 20.0)
+    flown, offset_free, plain = (_error_at(log, 20.0) for log in (ekf, observer, report))
+    assert abs(flown - offset_free) < 0.01
+    assert flown < plain - 0.03
+
+
+def _observer_on():
+    scenario = load_scenario(DIAGRAMS / "tilt_nominal.yaml")
+    return dataclasses.replace(scenario.tilt.disturbance_observer, enabled=True)
