@@ -90,11 +90,13 @@ class Cluster:
         )  # fmt: skip
         _wait_port(self.port, self.scheduler)
 
-    def start_worker(self) -> subprocess.Popen:
+    def start_worker(self, nanny: bool = True) -> subprocess.Popen:
+        """One worker process; ``nanny=False``: without its nanny (nothing restarts it)."""
         index = len(self.workers)
         worker = self._popen(
             ["worker", self.address, "--host", HOST, "--nthreads", "1", "--nworkers", "1",
-             "--no-dashboard", "--death-timeout", "20", "--name", f"w{index}"],
+             "--no-dashboard", "--death-timeout", "20", "--name", f"w{index}",
+             *([] if nanny else ["--no-nanny"])],
             f"worker-{self.port}-{index}",
         )  # fmt: skip
         self.workers.append(worker)

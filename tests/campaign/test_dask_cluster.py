@@ -282,3 +282,62 @@ def test_class5_recycling_is_off_on_a_given_cluster_and_checked(cluster, tmp_pat
     for bad in (-1, 1.5, "10"):
         with pytest.raises(ConfigError, match="recycle_runs"):
             run_campaign(campaign, tmp_path / "bad", workers=0, recycle_runs=bad)
+
+
+def test_class5_local_workers_survive_restarts_past_the_lost_worker_timeout(tmp_path):
+    """Class 5: a LocalCluster hard-closes the nanny of a worker still missing 15 s after it
+    left (``distributed.deploy.lost-worker-timeout``), and a recycled worker leaves too: a
+    restart 15 s after an earlier one lost both workers for good and the campaign hung (found
+    with 1000 runs of 2 s). 20 runs in batches of one per worker: 9 restarts over ~25 s."""
+    path = campaign_file(tmp_path, runs=20, duration_s=0.1)
+    out = tmp_path / "out"
+    script = (
+        "from tiltquad_drake.campaign import load_campaign, run_campaign\n"
+        "from tiltquad_drake.campaign.execute import local_cluster\n"
+        "if __name__ == '__main__':\n"
+        f"    campaign = load_campaign({str(path)!r})\n"
+        "    with local_cluster(2) as client:\n"
+        f"        e = run_campaign(campaign, {str(out)!r}, client=client, recycle_runs=1)\n"
+        "    print(e.executed, e.failed, e.workers_recycled)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=240, cwd=REPO)  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split() == ["20", "0", "18"]
+    assert len(stored(out)) == 20
+
+
+def test_class5_a_cluster_left_without_workers_stops_the_campaign(tmp_path, monkeypatch):
+    """Class 5: the only worker and its nanny killed mid-campaign (nothing starts them again):
+    the campaign stops with one clear error once the cluster has had no worker for the limit
+    (here 2 s), instead of waiting for ever, and the finished runs are stored. A worker without
+    a nanny is never restarted between batches: its campaign completes on it."""
+    from tiltquad_drake.campaign import execute
+
+    campaign = load_campaign(campaign_file(tmp_path, runs=4, duration_s=1.0))
+    monkeypatch.setattr(execute, "RESTART_TIMEOUT_S", 2.0)
+    out = tmp_path / "out"
+    with Cluster(workers=1) as doomed:
+        nanny = doomed.workers[0]
+
+        def kill_after_first_run() -> None:
+            wait_until(lambda: len(stored(out)) >= 1, 120, "the first stored run")
+            os.killpg(nanny.pid, signal.SIGKILL)  # the nanny and its worker process
+
+        killer = threading.Thread(target=kill_after_first_run, daemon=True)
+        killer.start()
+        start = time.monotonic()
+        with pytest.raises(execute.WorkersLostError, match="has had no worker for 2 s"):
+            run_campaign(campaign, out, scheduler=doomed.address)
+        killer.join(timeout=10)
+    assert 1 <= len(stored(out)) < 4
+    assert time.monotonic() - start < 60
+    alone = Cluster(workers=0)
+    try:
+        alone.start_scheduler()
+        alone.start_worker(nanny=False)
+        alone.wait_for_workers(1)
+        kept = run_campaign(campaign, tmp_path / "alone", scheduler=alone.address, recycle_runs=1)
+    finally:
+        alone.stop()
+    assert kept.executed == 4 and kept.workers_recycled == 0 and len(kept.worker_ids) == 1

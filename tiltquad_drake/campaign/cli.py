@@ -74,6 +74,7 @@ def _main(args: argparse.Namespace, prog: str) -> int:
     from tiltquad_drake.campaign.execute import (
         SchedulerLostError,
         SchedulerUnavailableError,
+        WorkersLostError,
         probe_scheduler,
     )
     from tiltquad_drake.core.output import check_output_dir
@@ -122,7 +123,7 @@ def _main(args: argparse.Namespace, prog: str) -> int:
         except SchedulerUnavailableError as exc:  # nothing was written
             bar.close()
             return fail(prog, str(exc))
-        except SchedulerLostError as exc:
+        except (SchedulerLostError, WorkersLostError) as exc:  # the stored runs are kept
             bar.close()
             sys.stderr.write(f"{prog}: error: {exc}\n")
             return 1

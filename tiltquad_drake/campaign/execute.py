@@ -41,6 +41,7 @@ from typing import Any
 from tiltquad_drake.campaign.record import THREAD_VARIABLES, failure_record, run_spec
 from tiltquad_drake.campaign.spec import Campaign, RunSpec
 from tiltquad_drake.campaign.store import RunStore
+from tiltquad_drake.campaign.worker_watch import WorkerWatch
 
 #: progress(done, total, record): called once before the first run (record None) and after each.
 Progress = Callable[[int, int, dict[str, Any] | None], None]
@@ -53,6 +54,10 @@ CONNECT_TIMEOUT_S = 3.0
 #: and a restart (the nanny starts a fresh process, which imports pydrake again: a few seconds)
 #: costs a few % of 100 runs of 25 s flights.
 RECYCLE_RUNS = 100
+#: Longest wait for restarted workers to register again, and longest time a batch waits on a
+#: cluster without any worker (s). A judgement: a fresh worker imports pydrake and the
+#: simulation modules in 2–4 s here.
+RESTART_TIMEOUT_S = 60.0
 #: ``[tcp://|tls://]HOST:PORT``, the scheduler addresses a campaign accepts.
 ADDRESS = re.compile(r"^(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9a-fA-F:]+\]|[^\s:/\[\]]+):"
                      r"(?P<port>[0-9]{1,5})/?$")  # fmt: skip
@@ -64,6 +69,11 @@ class SchedulerUnavailableError(ConnectionError):
 
 class SchedulerLostError(ConnectionError):
     """The scheduler went away during the campaign; the finished runs are stored."""
+
+
+class WorkersLostError(ConnectionError):
+    """The workers did not come back after a restart between batches; the finished runs are
+    stored."""
 
 
 def check_scheduler_address(address: str) -> tuple[str, str, int]:
@@ -255,14 +265,27 @@ def _run_on(
 
 def _restart(client: Any, workers: list[str]) -> int:
     """Restart ``workers`` through their nannies (idle: their batch is stored); return how many
-    came back. A worker without a nanny, or one that does not come back, is left alone."""
+    came back. A worker without a nanny is left alone (nothing would start it again); if no
+    worker is back within :data:`RESTART_TIMEOUT_S`, the campaign stops with
+    :class:`WorkersLostError` instead of waiting for ever."""
     try:
-        status = client.restart_workers(workers, raise_for_error=False)
+        info = client.scheduler_info().get("workers", {})
+        workers = [w for w in workers if info.get(w, {}).get("nanny")]
+        if not workers:
+            return 0
+        status = client.restart_workers(workers, timeout=RESTART_TIMEOUT_S, raise_for_error=False)
+        client.wait_for_workers(1, timeout=RESTART_TIMEOUT_S)
     except OSError:  # distributed's CommClosedError too
         raise SchedulerLostError(
             f"the Dask scheduler at {client.scheduler.address} went away while restarting "
             "the workers between batches; the finished runs are stored: run the same command "
             "against a new scheduler to resume"
+        ) from None
+    except TimeoutError:
+        raise WorkersLostError(
+            f"no Dask worker came back within {RESTART_TIMEOUT_S:g} s of restarting "
+            f"{len(workers)} between batches; the finished runs are stored: run the same "
+            "command again to resume"
         ) from None
     return sum(v == "OK" for v in status.values())
 
@@ -282,24 +305,39 @@ def _run_batch(
         for spec in pending
     }
     try:
-        for future in as_completed(futures):
-            spec = futures.pop(future)
-            try:
-                record = future.result()
-            except Exception as exc:  # the task died: a cluster fault or a run that kills workers
-                if _scheduler_lost(client, future, exc):
-                    raise SchedulerLostError(
-                        f"the Dask scheduler at {client.scheduler.address} went away after "
-                        f"{before + len(pending) - len(futures) - 1} of {total} runs; the "
-                        "finished runs are stored: run the same command against a new "
-                        "scheduler to resume"
-                    ) from None
-                record = failure_record(spec, exc)
-            finish(spec, record)
-            future.release()
+        with WorkerWatch(client, futures, RESTART_TIMEOUT_S) as watch:
+            for future in as_completed(futures):
+                spec = futures.pop(future)
+                record = _record(
+                    client, future, spec, watch, before + len(pending) - len(futures) - 1, total
+                )
+                finish(spec, record)
+                future.release()
     finally:
         for future in futures:  # interrupted: do not leave work queued on a shared cluster
             future.cancel()
+
+
+def _record(
+    client: Any, future: Any, spec: RunSpec, watch: WorkerWatch, finished: int, total: int
+) -> dict[str, Any]:
+    """The record a finished future brings, or a failure record; raise on a cluster fault."""
+    try:
+        return future.result()
+    except Exception as exc:  # the task died: a cluster fault or a run that kills workers
+        if watch.lost:
+            raise WorkersLostError(
+                f"the Dask cluster at {client.scheduler.address} has had no worker for "
+                f"{RESTART_TIMEOUT_S:g} s, after {finished} of {total} runs; the finished runs "
+                "are stored: run the same command again to resume"
+            ) from None
+        if _scheduler_lost(client, future, exc):
+            raise SchedulerLostError(
+                f"the Dask scheduler at {client.scheduler.address} went away after "
+                f"{finished} of {total} runs; the finished runs are stored: run the same "
+                "command against a new scheduler to resume"
+            ) from None
+        return failure_record(spec, exc)
 
 
 def _scheduler_lost(client: Any, future: Any, exc: BaseException) -> bool:
@@ -367,15 +405,22 @@ def _quiet_client_logs() -> Iterator[None]:
 def local_cluster(workers: int | None = None) -> Iterator[Any]:
     """A client of a ``LocalCluster``: ``workers`` processes (default: all cores), one thread
     each, the thread variables set to 1 before each worker starts."""
+    import dask
     from distributed import Client, LocalCluster
 
-    cluster = LocalCluster(
-        n_workers=workers or os.cpu_count() or 1,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=":0",  # any free port: others may run a cluster here too
-        silence_logs=logging.ERROR,
-        env={name: "1" for name in THREAD_VARIABLES},
-    )
-    with cluster, Client(cluster) as client:
-        yield client
+    # A LocalCluster (a SpecCluster) hard-closes the nanny of a worker that is still missing
+    # `lost-worker-timeout` (15 s) after it left. A worker restarted between batches leaves
+    # too, so a later restart that happens to fall 15 s after an earlier one lost the workers
+    # for good (measured: 1000 runs of 2 s, batches of ~15 s, hung after a few restarts). The
+    # nannies restart their own workers, so the cleanup is not needed here.
+    with dask.config.set({"distributed.deploy.lost-worker-timeout": "365 days"}):
+        cluster = LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",  # any free port: others may run a cluster here too
+            silence_logs=logging.ERROR,
+            env={name: "1" for name in THREAD_VARIABLES},
+        )
+        with cluster, Client(cluster) as client:
+            yield client
