@@ -571,3 +571,32 @@ def test_class4_quiet_is_quiet_and_the_summary_is_short(tmp_path):
     assert "metrics.json" in lines[-1] and "{" not in loud.stdout
     full = tiltquad("simulate", str(path), "--out", str(tmp_path / "f"), "--metrics", *QUICK)
     assert json.loads(full.stdout) == json.loads((tmp_path / "f" / "metrics.json").read_text())
+
+
+def test_class4_quiet_silences_native_solver_lines(tmp_path):
+    """Class 4: a solver's own C-level lines (OSQP's "ERROR in LDL_factor ... non-convex", 50
+    of them in this 1 s run, printed below Python) are gone under --quiet; the run's one
+    warning line stays. Without --quiet they are shown."""
+    weights = "[1.0e12, 1.0e12, 1.0e12, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"
+    nmpc = f"{{solver: rti, rti_qp_solver: osqp, state_weights: {weights}}}"
+    text = f"name: absurd\nsimulation_duration: 1.0\ntilt:\n  nmpc: {nmpc}\n"
+    path = write(tmp_path / "absurd.yaml", text)
+    quiet = tiltquad("simulate", str(path), "--out", str(tmp_path / "q"), *QUICK)
+    assert quiet.returncode == 0 and quiet.stdout == ""
+    assert one_line(quiet.stderr).startswith("tiltquad simulate: warning: the controller was not")
+    loud = tiltquad("simulate", str(path), "--out", str(tmp_path / "l"), "--no-figures",
+                    "--no-replay")  # fmt: skip
+    assert "ERROR in LDL_factor" in loud.stdout
+
+
+def test_class4_native_silencing_keeps_python_output_around_it():
+    """Class 4: inside ``native_stdout_silenced`` a write to file descriptor 1 (what C's
+    printf does) is dropped; Python's output before and after it arrives, in order."""
+    script = (
+        "import os\nfrom tiltquad_drake.core.native_output import native_stdout_silenced\n"
+        "print('before')\nwith native_stdout_silenced():\n    os.write(1, b'native\\n')\n"
+        "    print('inside')\nprint('after')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60)  # fmt: skip
+    assert done.returncode == 0 and done.stdout == "before\nafter\n"

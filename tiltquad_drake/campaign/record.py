@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from tiltquad_drake.campaign.spec import RunSpec
+from tiltquad_drake.core.native_output import native_stdout_silenced
 from tiltquad_drake.core.vehicle import Vehicle
 from tiltquad_drake.vehicles import vehicle_of
 
@@ -36,6 +37,7 @@ def run_spec(spec: RunSpec, keep_log: bool = False) -> dict[str, Any]:
     with (
         tempfile.TemporaryDirectory(prefix="campaign-run-") as tmp,
         warnings.catch_warnings(record=True) as caught,
+        native_stdout_silenced(),  # a solver's C-level lines: the record counts its failures
     ):
         warnings.simplefilter("always")
         try:

@@ -195,6 +195,7 @@ def simulate_main(argv: Sequence[str] | None = None, prog: str = "tiltquad simul
 
 def _simulate(args: argparse.Namespace, prog: str) -> int:
     from tiltquad_drake.core.limits import require_duration
+    from tiltquad_drake.core.native_output import native_stdout_silenced
     from tiltquad_drake.core.output import check_output_dir
     from tiltquad_drake.core.progress import simulated_time_bar
     from tiltquad_drake.vehicles import load_scenario, vehicle_of
@@ -219,7 +220,10 @@ def _simulate(args: argparse.Namespace, prog: str) -> int:
             print(f"Meshcat: {meshcat.web_url()}", flush=True)
         duration = args.duration or scenario.simulation_duration
         contract = vehicle_of(scenario)
-        with simulated_time_bar(duration, scenario.name, enabled=not args.quiet) as progress:
+        with (
+            simulated_time_bar(duration, scenario.name, enabled=not args.quiet) as progress,
+            native_stdout_silenced(enabled=args.quiet),  # OSQP's C-level error lines
+        ):
             result = contract.run(
                 scenario,
                 out,
