@@ -600,3 +600,10 @@ def test_class4_native_silencing_keeps_python_output_around_it():
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           timeout=60)  # fmt: skip
     assert done.returncode == 0 and done.stdout == "before\nafter\n"
+    closed = (  # a daemon's closed stdout: nothing to silence, and no error
+        "import os, sys\nfrom tiltquad_drake.core.native_output import native_stdout_silenced\n"
+        "os.close(1)\nsys.stdout = None\nwith native_stdout_silenced():\n    pass\n"
+    )
+    done = subprocess.run([sys.executable, "-c", closed], capture_output=True, text=True,
+                          timeout=60)  # fmt: skip
+    assert done.returncode == 0 and done.stderr == ""

@@ -19,11 +19,10 @@ from collections.abc import Iterator
 @contextlib.contextmanager
 def native_stdout_silenced(enabled: bool = True) -> Iterator[None]:
     """Inside the block, file descriptor 1 is /dev/null (nothing changes if not ``enabled``)."""
-    if not enabled:
+    saved = _duplicate_stdout() if enabled else None
+    if saved is None:  # not asked, or no descriptor 1 to silence (a daemon's closed stdout)
         yield
         return
-    _flush()
-    saved = os.dup(1)
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         try:
@@ -39,7 +38,16 @@ def native_stdout_silenced(enabled: bool = True) -> Iterator[None]:
         os.close(saved)
 
 
+def _duplicate_stdout() -> int | None:
+    _flush()
+    try:
+        return os.dup(1)
+    except OSError:
+        return None
+
+
 def _flush() -> None:
-    sys.stdout.flush()
+    with contextlib.suppress(OSError, ValueError, AttributeError):  # a closed or absent stdout
+        sys.stdout.flush()
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL(None).fflush(None)
