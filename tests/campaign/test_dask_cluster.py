@@ -221,9 +221,11 @@ def test_class5_bad_scheduler_address_fails_fast_with_one_line(kind, tmp_path, r
     assert not out.exists()
 
 
-def test_class5_ctrl_c_is_one_line_without_a_distributed_traceback(cluster, tmp_path):
-    """Class 5: Ctrl-C during a campaign on the real cluster prints one line, exits 130, shows no
-    ``distributed`` traceback, and cancels the queued runs on the shared cluster."""
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_class5_ctrl_c_is_one_line_without_a_distributed_traceback(sig, code, cluster, tmp_path):
+    """Class 5: Ctrl-C (SIGTERM) during a campaign on the real cluster prints one line, exits 130
+    (143), shows no ``distributed`` traceback, and cancels the queued runs on the shared
+    cluster."""
     path = campaign_file(tmp_path, runs=6, duration_s=25.0)
     out = tmp_path / "out"
     process = subprocess.Popen(
@@ -232,12 +234,12 @@ def test_class5_ctrl_c_is_one_line_without_a_distributed_traceback(cluster, tmp_
     )  # fmt: skip
     try:
         wait_until(lambda: len(stored(out)) >= 1, 120, "a stored run")
-        process.send_signal(signal.SIGINT)
+        process.send_signal(sig)
         _, stderr = process.communicate(timeout=60)
     finally:
         if process.poll() is None:
             process.kill()
-    assert process.returncode == 130
+    assert process.returncode == code
     assert len(stderr.strip().splitlines()) == 1, stderr
     assert "interrupted" in stderr and "resume" in stderr
     assert "Traceback" not in stderr and "distributed" not in stderr
