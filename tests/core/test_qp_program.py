@@ -65,3 +65,29 @@ def test_osqp_prints_nothing(capfd: pytest.CaptureFixture[str]) -> None:
 def test_unknown_solver_is_rejected() -> None:
     with pytest.raises(ValueError, match="osqp"):
         QpProgram(2, solver="gurobi")
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("where", ["hessian", "gradient", "matrix", "lower bound"])
+def test_non_finite_data_is_a_failed_solve_not_a_crash(solver: str, where: str) -> None:
+    # Drake's own check of a non-finite constraint matrix is an assertion that ends the
+    # process (pydrake raises SystemExit); the program refuses such data as a failed solve,
+    # and the next finite update solves as before.
+    from tiltquad_drake.core.qp_program import STATUS_NOT_FINITE
+
+    qp = box_qp(solver)
+    P, q = 2.0 * np.eye(2), np.array([-2.0, 2.0])
+    A, lower, upper = np.array([[1.0, 1.0]]), np.array([-np.inf]), np.array([np.inf])
+    bad = {
+        "hessian": P.copy(),
+        "gradient": q.copy(),
+        "matrix": A.copy(),
+        "lower bound": lower.copy(),
+    }
+    bad[where].flat[0] = np.nan
+    sol = qp.solve(bad["hessian"], bad["gradient"], [(bad["matrix"], bad["lower bound"], upper)],
+                   np.zeros(2))  # fmt: skip
+    assert not sol.success and sol.status == STATUS_NOT_FINITE and np.isnan(sol.z).all()
+    sol = qp.solve(P, q, [(A, lower, upper)], np.zeros(2))  # infinite bounds stay allowed
+    assert sol.success
+    np.testing.assert_allclose(sol.z, [1.0, 0.0], atol=1e-6)

@@ -92,3 +92,23 @@ def test_outcomes_are_the_logged_status_codes() -> None:
         interface.STATUS_FALLBACK,
     )
     assert codes == (0, 1, 2, 3, 4)
+
+
+def test_a_failed_drake_assertion_is_a_contained_exception_and_sys_exit_is_not():
+    # A real Drake assertion: a NaN constraint matrix handed to Drake directly (QpProgram
+    # refuses it before Drake sees it). pydrake raises it as SystemExit("Failure at ...").
+    import sys
+
+    from pydrake.solvers import MathematicalProgram
+
+    prog = MathematicalProgram()
+    z = prog.NewContinuousVariables(2)
+    row = prog.AddLinearConstraint(np.eye(2), -np.ones(2), np.ones(2), z).evaluator()
+
+    def solve():
+        row.UpdateCoefficients(np.full((2, 2), np.nan), -np.ones(2), np.ones(2))
+
+    attempt = guarded_solve(solve, succeeded=lambda _: True)
+    assert attempt.outcome == Outcome.EXCEPTION and "Failure at" in attempt.error
+    with pytest.raises(SystemExit):  # anything else that exits still exits
+        guarded_solve(lambda: sys.exit(3), succeeded=lambda _: True)

@@ -363,3 +363,28 @@ def test_condensed_falls_back_to_osqp_when_active_set_gives_up(params: TiltQuadP
     res = impatient.solve(x0, refs, u_prev, U, X)
     assert res.success and impatient.last_path == "fallback"
     np.testing.assert_allclose(res.inputs, expected.inputs, atol=1e-3)
+
+
+@pytest.mark.parametrize("backend", ["condensed", "osqp"])
+def test_a_solver_whose_every_solve_fails_builds_and_fails_cleanly(
+    params: TiltQuadParams, backend: str
+) -> None:
+    # max_iterations 0 fails every solve, the warm-up's included, before anything is condensed.
+    # The warm-up's soft program then read uninitialised buffers, which could hold NaN: Drake's
+    # assertion on the constraint matrix ended the process now and then (seen once in CI). Now
+    # the buffers start at zero and the soft program is warmed only on a condensed QP.
+    from tiltquad_drake.tilt.control.config import ObstacleConfig
+
+    for _ in range(10):
+        solver = RtiSolver(
+            NmpcConfig(solver="rti", rti_qp_solver=backend, max_iterations=0,
+                       obstacles=ObstacleConfig(enabled=True)),
+            params,
+        )  # fmt: skip
+        x0 = hover_state()
+        u = params.hover_wrench()
+        N = solver.data.horizon
+        result = solver.solve(
+            x0, np.tile(x0, (N, 1)), u, np.tile(u, (N, 1)), np.tile(x0, (N + 1, 1))
+        )
+        assert not result.success and result.status == STATUS_FAILED

@@ -29,6 +29,24 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, Sol
 QP_SOLVERS = ("osqp", "clarabel")
 
 
+#: :attr:`QpSolution.status` of a solve refused for non-finite data (no solver uses it).
+STATUS_NOT_FINITE = -1000
+
+
+def _finite_data(
+    hessian: np.ndarray,
+    gradient: np.ndarray,
+    rows: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+) -> bool:
+    if not (np.isfinite(hessian).all() and np.isfinite(gradient).all()):
+        return False
+    # Infinite bounds are allowed (a free side); NaN bounds are not.
+    return all(
+        np.isfinite(A).all() and not np.isnan(lower).any() and not np.isnan(upper).any()
+        for A, lower, upper in rows
+    )
+
+
 @dataclasses.dataclass
 class QpSolution:
     """Outcome of one :meth:`QpProgram.solve`.
@@ -103,8 +121,12 @@ class QpProgram:
         guess: np.ndarray,
     ) -> QpSolution:
         """Update P = ``hessian``, q = ``gradient`` and each row block's (A, lower, upper) in
-        place, then solve from ``guess``. The data must be finite (Drake rejects a non-finite
-        constraint matrix)."""
+        place, then solve from ``guess``. Non-finite P, q or A, or a NaN bound, is a failed
+        solve (status :data:`STATUS_NOT_FINITE`), not handed to Drake: its check of a
+        non-finite constraint matrix is an assertion that ends the Python process."""
+        if not _finite_data(hessian, gradient, rows):
+            return QpSolution(False, np.full(len(guess), np.nan), STATUS_NOT_FINITE, 0,
+                              float("nan"), 0.0, 0.0)  # fmt: skip
         self._cost.UpdateCoefficients(hessian, gradient, 0.0, True)
         for evaluator, (A, lower, upper) in zip(self._rows, rows, strict=True):
             evaluator.UpdateCoefficients(A, lower, upper)

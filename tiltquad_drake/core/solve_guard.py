@@ -55,6 +55,12 @@ def all_finite(*arrays: np.ndarray) -> bool:
     return all(bool(np.isfinite(a).all()) for a in arrays)
 
 
+def is_drake_assertion(exc: BaseException) -> bool:
+    """Whether ``exc`` is a failed Drake assertion (DRAKE_DEMAND), which pydrake raises as
+    ``SystemExit("Failure at FILE:LINE in FUNCTION(): condition '...' failed.")``."""
+    return isinstance(exc, SystemExit) and str(exc).startswith("Failure at ")
+
+
 def guarded_solve(
     solve: Callable[[], T],
     *,
@@ -62,7 +68,8 @@ def guarded_solve(
     outputs: Callable[[T], Iterable[np.ndarray]] = lambda _result: (),
     time_limit_s: float = 0.0,
 ) -> Attempt[T]:
-    """Call ``solve()`` once and classify it; never raises an ``Exception``.
+    """Call ``solve()`` once and classify it; never raises an ``Exception`` (nor a failed
+    Drake assertion).
 
     In order: ``solve`` raised → ``EXCEPTION``; it took longer than ``time_limit_s`` (> 0) of
     wall time, whatever it returned → ``TIME_LIMIT``; ``succeeded(result)`` is false or an
@@ -72,6 +79,10 @@ def guarded_solve(
     try:
         result = solve()
     except Exception as exc:  # noqa: BLE001 - a solver error must never stop the flight
+        return Attempt(Outcome.EXCEPTION, None, time.perf_counter() - start, True, repr(exc))
+    except SystemExit as exc:  # pydrake raises a failed Drake assertion as SystemExit
+        if not is_drake_assertion(exc):
+            raise
         return Attempt(Outcome.EXCEPTION, None, time.perf_counter() - start, True, repr(exc))
     elapsed = time.perf_counter() - start
     if time_limit_s > 0 and elapsed > time_limit_s:

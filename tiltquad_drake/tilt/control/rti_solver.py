@@ -106,16 +106,18 @@ class RtiSolver:
                 data.position_upper_m,
             )
         )
-        self._xlin = np.empty((N, NX))
-        self._free = np.empty((N + 1, NX))
+        # Zeros, not np.empty: a solve that fails before condensing (max_iterations 0, a
+        # non-finite warm start) leaves them as they are, and the soft program reads them.
+        self._xlin = np.zeros((N, NX))
+        self._free = np.zeros((N + 1, NX))
         self._gt = np.zeros((N, N, NU, NX))
-        self._H = np.empty((nv, nv))
-        self._g = np.empty(nv)
-        self._C = np.empty((nc, nv))
-        self._lo = np.empty(nc)
-        self._hi = np.empty(nc)
-        self._du = np.empty(nv)
-        self._mu = np.empty(nc)
+        self._H = np.zeros((nv, nv))
+        self._g = np.zeros(nv)
+        self._C = np.zeros((nc, nv))
+        self._lo = np.zeros(nc)
+        self._hi = np.zeros(nc)
+        self._du = np.zeros(nv)
+        self._mu = np.zeros(nc)
         self._side = np.zeros(nc, dtype=np.int64)
         # Only the N·6 input increments are variables and the position bounds 3N rows: the
         # condensed form is about twice as fast through OSQP as the sparse one.
@@ -161,8 +163,8 @@ class RtiSolver:
         if self._rows is not None:  # an obstacle row binding, and the soft program once
             x0 = hover_state(np.array([1.0, 1.0, 1.0]))
             refs = np.tile(hover_state(np.array([0.5, 1.0, 1.0])), (N, 1))
-            self.solve(x0, refs, u, np.tile(u, (N, 1)), np.tile(x0, (N + 1, 1)))
-            self._solve_soft()
+            if self.solve(x0, refs, u, np.tile(u, (N, 1)), np.tile(x0, (N + 1, 1))).success:
+                self._solve_soft()  # on the QP that solve condensed (a failed one may not have)
 
     @property
     def data(self) -> OcpData:
