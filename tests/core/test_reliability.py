@@ -607,3 +607,24 @@ def test_class4_native_silencing_keeps_python_output_around_it():
     done = subprocess.run([sys.executable, "-c", closed], capture_output=True, text=True,
                           timeout=60)  # fmt: skip
     assert done.returncode == 0 and done.stderr == ""
+
+
+def test_class4_native_silencing_nests_across_threads():
+    """Class 4: descriptor 1 is process-wide and a Dask worker may run campaign runs in threads:
+    overlapping blocks keep it silenced until the last one ends, then restore it once (two
+    threads whose blocks overlap, then a print)."""
+    script = (
+        "import os, threading\n"
+        "from tiltquad_drake.core.native_output import native_stdout_silenced\n"
+        "a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()\n"
+        "def a():\n    with native_stdout_silenced():\n        a_in.set(); b_in.wait()\n"
+        "    a_out.set()\n"
+        "def b():\n    a_in.wait()\n    with native_stdout_silenced():\n        b_in.set()\n"
+        "        a_out.wait(); os.write(1, b'leak\\n')\n"
+        "ts = [threading.Thread(target=f) for f in (a, b)]\n"
+        "[t.start() for t in ts]; [t.join() for t in ts]\n"
+        "print('restored', flush=True)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60)  # fmt: skip
+    assert done.returncode == 0 and done.stdout == "restored\n", done.stderr

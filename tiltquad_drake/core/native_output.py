@@ -5,6 +5,9 @@ below Python, so neither ``warnings`` nor ``logging`` reaches them. A run that a
 (``--quiet``), and every campaign run (its record keeps the solver failures), redirects file
 descriptor 1 while it simulates. Python's own output is flushed before and after, and nothing
 it prints inside is kept either, so the caller prints its results after the block.
+
+Descriptor 1 belongs to the whole process, and a Dask worker may run several campaign runs in
+threads at once: the first block entered redirects it and the last one left restores it.
 """
 
 from __future__ import annotations
@@ -13,37 +16,59 @@ import contextlib
 import ctypes
 import os
 import sys
+import threading
 from collections.abc import Iterator
+
+_lock = threading.Lock()
+_depth = 0  # blocks entered and not yet left, over all threads
+_saved: int | None = None  # descriptor 1 as it was before the first block
 
 
 @contextlib.contextmanager
 def native_stdout_silenced(enabled: bool = True) -> Iterator[None]:
-    """Inside the block, file descriptor 1 is /dev/null (nothing changes if not ``enabled``)."""
-    saved = _duplicate_stdout() if enabled else None
-    if saved is None:  # not asked, or no descriptor 1 to silence (a daemon's closed stdout)
+    """Inside the block, file descriptor 1 is /dev/null (nothing changes if not ``enabled``, or
+    where there is no descriptor 1 to silence: a daemon's closed stdout)."""
+    entered = False
+    try:
+        entered = enabled and _enter()
         yield
-        return
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        try:
-            os.dup2(devnull, 1)
-        finally:
-            os.close(devnull)
-        try:
-            yield
-        finally:
-            _flush()  # C's buffered text goes to /dev/null, not to the terminal after the block
-            os.dup2(saved, 1)
     finally:
-        os.close(saved)
+        if entered:
+            _leave()
 
 
-def _duplicate_stdout() -> int | None:
-    _flush()
-    try:
-        return os.dup(1)
-    except OSError:
-        return None
+def _enter() -> bool:
+    global _depth, _saved
+    with _lock:
+        if _depth == 0:
+            _flush()
+            try:
+                saved = os.dup(1)
+            except OSError:
+                return False
+            try:
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                try:
+                    os.dup2(devnull, 1)
+                finally:
+                    os.close(devnull)
+            except BaseException:
+                os.close(saved)
+                raise
+            _saved = saved
+        _depth += 1
+        return True
+
+
+def _leave() -> None:
+    global _depth, _saved
+    with _lock:
+        _depth -= 1
+        if _depth == 0 and _saved is not None:
+            _flush()  # C's buffered text goes to /dev/null, not to the terminal after the block
+            os.dup2(_saved, 1)
+            os.close(_saved)
+            _saved = None
 
 
 def _flush() -> None:
