@@ -343,3 +343,30 @@ def test_class5_a_cluster_left_without_workers_stops_the_campaign(tmp_path, monk
     finally:
         alone.stop()
     assert kept.executed == 4 and kept.workers_recycled == 0 and len(kept.worker_ids) == 1
+
+
+def test_class5_a_restart_timeout_is_lost_workers_not_a_lost_scheduler():
+    """Class 5: workers not back in time after a restart (distributed raises a TimeoutError,
+    which is an OSError too) stop the campaign as lost workers; a closed connection as a lost
+    scheduler."""
+    from tiltquad_drake.campaign import execute
+
+    class Client:
+        scheduler = type("Scheduler", (), {"address": "tcp://127.0.0.1:1"})()
+
+        def __init__(self, error: Exception) -> None:
+            self.error = error
+
+        def scheduler_info(self) -> dict:
+            return {"workers": {"tcp://127.0.0.1:2": {"nanny": "tcp://127.0.0.1:3"}}}
+
+        def restart_workers(self, *args: object, **kwargs: object) -> dict:
+            return {"tcp://127.0.0.1:2": "timed out"}
+
+        def wait_for_workers(self, *args: object, **kwargs: object) -> None:
+            raise self.error
+
+    with pytest.raises(execute.WorkersLostError, match="no Dask worker came back"):
+        execute._restart(Client(TimeoutError("no worker")), ["tcp://127.0.0.1:2"])
+    with pytest.raises(execute.SchedulerLostError, match="went away while restarting"):
+        execute._restart(Client(ConnectionResetError("closed")), ["tcp://127.0.0.1:2"])

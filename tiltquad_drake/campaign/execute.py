@@ -275,17 +275,17 @@ def _restart(client: Any, workers: list[str]) -> int:
             return 0
         status = client.restart_workers(workers, timeout=RESTART_TIMEOUT_S, raise_for_error=False)
         client.wait_for_workers(1, timeout=RESTART_TIMEOUT_S)
+    except TimeoutError:  # first: a TimeoutError is an OSError too
+        raise WorkersLostError(
+            f"no Dask worker came back within {RESTART_TIMEOUT_S:g} s of restarting "
+            f"{len(workers)} between batches; the finished runs are stored: run the same "
+            "command again to resume"
+        ) from None
     except OSError:  # distributed's CommClosedError too
         raise SchedulerLostError(
             f"the Dask scheduler at {client.scheduler.address} went away while restarting "
             "the workers between batches; the finished runs are stored: run the same command "
             "against a new scheduler to resume"
-        ) from None
-    except TimeoutError:
-        raise WorkersLostError(
-            f"no Dask worker came back within {RESTART_TIMEOUT_S:g} s of restarting "
-            f"{len(workers)} between batches; the finished runs are stored: run the same "
-            "command again to resume"
         ) from None
     return sum(v == "OK" for v in status.values())
 

@@ -16,8 +16,8 @@ from typing import Any
 
 class WorkerWatch:
     """A background thread, as a context manager, polling ``client``'s worker count every
-    ``poll_s``; ``lost`` turns True (and ``futures`` are cancelled) after ``limit_s`` without a
-    worker."""
+    ``poll_s``; once a worker has been seen, ``futures`` are cancelled and ``lost`` turns True
+    after ``limit_s`` without any."""
 
     def __init__(
         self, client: Any, futures: Iterable[Any], limit_s: float, poll_s: float = 0.5
@@ -36,21 +36,29 @@ class WorkerWatch:
 
     def __exit__(self, *exc: object) -> None:
         self._stop.set()
-        self._thread.join()
+        # A daemon thread: do not wait out an RPC to a scheduler that is gone.
+        self._thread.join(timeout=2 * self._poll_s)
 
     def _watch(self) -> None:
+        # The clock starts only once a worker has been seen: a cluster whose workers have not
+        # joined yet (a queue, adaptive scaling from zero) is waited for, as Dask does.
+        seen = False
         empty_since: float | None = None
         while not self._stop.wait(self._poll_s):
             try:
                 workers = len(self._client.nthreads())
             except Exception:  # noqa: BLE001 - a lost scheduler is the batch loop's to report
                 continue
-            if workers:
+            if workers or not seen:
+                seen = seen or bool(workers)
                 empty_since = None
                 continue
             now = time.monotonic()
             empty_since = now if empty_since is None else empty_since
             if now - empty_since >= self._limit_s:
-                self.lost = True
-                self._client.cancel(self._futures)
+                try:
+                    self._client.cancel(self._futures)
+                except Exception:  # noqa: BLE001 - try again at the next poll
+                    continue
+                self.lost = True  # after the cancel: the loop then sees cancelled futures
                 return
