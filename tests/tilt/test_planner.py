@@ -251,3 +251,13 @@ def test_loads_with_yaml_load_typed() -> None:
     assert params.waypoints_m == [[2.0, 2.0, 1.5], [5.0, 8.0, 2.0]]
     assert params.horizon == 7
     assert params.sample_count == 600
+
+
+def test_reference_at_a_nan_time_is_nan_not_a_stray_read(planner):
+    # The compiled lookup has no bounds check: a NaN index must not become a read. Infinite
+    # times clip to the ends, as finite times beyond them do.
+    rows = planner.reference_at(np.array([np.nan, 1.0, np.inf, -np.inf]))
+    assert np.isnan(rows[0]).all()
+    np.testing.assert_array_equal(rows[1], planner.reference_at(1.0))
+    np.testing.assert_array_equal(rows[2], planner.reference_at(1.0e6))
+    np.testing.assert_array_equal(rows[3], planner.reference_at(-1.0e6))

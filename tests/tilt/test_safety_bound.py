@@ -186,3 +186,17 @@ def test_compiled_clearances_equal_the_room_distances_bit_for_bit(shape):
         else:
             flag = near_surface_from_distances(d[2], config.near_lateral_m, config.near_vertical_m)
         assert (clearance, near, tip) == (d[0].min(), float(flag), d[1].min())
+
+
+def test_compiled_clearances_of_a_non_finite_shape_are_nan():
+    # Python's min() inside the kernel would drop a NaN that np.min keeps: it says NaN instead.
+    from tiltquad_drake.tilt.room import DEFAULT_ROOM
+    from tiltquad_drake.tilt.systems.safety import clearance_summary_kernel
+
+    p = np.array([5.0, 2.0, 1.0])
+    for radii, halves in (([np.nan, 0.59, 0.0], [0.05, 0.05, 0.0]),
+                          ([0.28, 0.59, 0.0], [0.05, np.inf, 0.0])):  # fmt: skip
+        clearance, _, tip = clearance_summary_kernel(
+            p, np.array(radii), np.array(halves), *DEFAULT_ROOM.kernel_data, 2, 0.5, 0.25
+        )
+        assert np.isnan(clearance) and np.isnan(tip)

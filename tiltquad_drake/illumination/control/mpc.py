@@ -207,9 +207,10 @@ class IlluminationMpc(LeafSystem):
     - ``solver_stats`` (8): :data:`STATS_FIELDS`, solver figures and counts (see below).
     - ``timing`` (3): :data:`TIMING_FIELDS`, wall times (s): QP solve, OSQP run, whole step.
 
-    The ``solver_stats`` entries, in order: OSQP's status code (NaN if the solve raised),
-    iterations, QP cost, largest slack (in the units of its constraint row), 1 if the soft QP
-    was solved, failures so far, 1 if this step fell back, yaw of the prediction model (rad).
+    The ``solver_stats`` entries, in order: OSQP's status code (NaN if the solve raised,
+    −1000 = ``STATUS_NOT_FINITE`` for non-finite QP data), iterations, QP cost, largest slack
+    (in the units of its constraint row), 1 if the soft QP was solved, failures so far, 1 if
+    this step fell back, yaw of the prediction model (rad).
 
     Input constraints: the box ``mpc.u_min``/``mpc.u_max`` (about hover, thrust floored) and,
     with ``mpc.input_limits: rotors`` (the default), the rotors' own limits

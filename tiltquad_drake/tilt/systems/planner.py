@@ -462,11 +462,15 @@ class WaypointPlanner(LeafSystem):
 def _interpolate_kernel(table, u, out):  # noqa: ANN001, ANN202
     """out[i] = the table linearly interpolated at fractional sample index u[i]: an index within
     1e-9 of an integer is that sample exactly (the controller's instants k·Ts), and indices are
-    clipped to the table. Compiled: the horizon lookup runs at every controller step, and
-    NumPy's per-call overhead on (N, 13) arrays was most of its cost."""
+    clipped to the table (±inf too); a NaN index gives a NaN row. Compiled: the horizon lookup runs
+    at every controller step, and NumPy's per-call overhead on (N, 13) arrays was most of its
+    cost."""
     n = table.shape[0]
     for i in range(u.shape[0]):
         v = u[i]
+        if np.isnan(v):  # no sample to interpolate (and no index to read); ±inf clip
+            out[i, :] = np.nan
+            continue
         nearest = np.rint(v)
         if abs(v - nearest) < 1e-9:
             v = nearest

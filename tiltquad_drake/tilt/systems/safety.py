@@ -171,6 +171,10 @@ def clearance_summary_kernel(
     :func:`~tiltquad_drake.tilt.room.near_surface_from_distances`, with the same arithmetic in
     the same order (so the same floats). ``size``, ``centers``, ``wall_halves``: the room's
     :attr:`~tiltquad_drake.tilt.room.Room.kernel_data`."""
+    # Python's min() drops a NaN that np.min keeps: say NaN here (the monitor itself checks the
+    # state first, and a finite attitude gives a finite extent).
+    if not (np.isfinite(p).all() and np.isfinite(radii).all() and np.isfinite(halves).all()):
+        return np.nan, True, np.nan
     x, y, z = p[0], p[1], p[2]
     X, Y, Z = size[0], size[1], size[2]
     minima = np.empty(3)
