@@ -26,6 +26,8 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
+from tiltquad_drake.core.solve_guard import all_finite
+
 QP_SOLVERS = ("osqp", "clarabel")
 
 
@@ -38,12 +40,9 @@ def _finite_data(
     gradient: np.ndarray,
     rows: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
 ) -> bool:
-    if not (np.isfinite(hessian).all() and np.isfinite(gradient).all()):
-        return False
     # Infinite bounds are allowed (a free side); NaN bounds are not.
-    return all(
-        np.isfinite(A).all() and not np.isnan(lower).any() and not np.isnan(upper).any()
-        for A, lower, upper in rows
+    return all_finite(hessian, gradient, *(A for A, _, _ in rows)) and not any(
+        np.isnan(lower).any() or np.isnan(upper).any() for _, lower, upper in rows
     )
 
 

@@ -179,7 +179,7 @@ def clearance_summary_kernel(
     X, Y, Z = size[0], size[1], size[2]
     minima = np.empty(3)
     near = False
-    for s in range(3):
+    for s in range(3 if near_row == 2 else 2):  # shape 2 (the point) serves only the near flag
         r, h = radii[s], halves[s]
         floor, ceiling = z - h, Z - z - h
         least = min(floor, ceiling)
