@@ -12,7 +12,8 @@ import pytest
 from tiltquad_drake.core.cli import commands, main
 
 REPO = Path(__file__).resolve().parents[2]
-SIMULATE_FLAGS = ("--out", "--solver", "--input-target", "--seed", "--duration", "--quiet",
+SIMULATE_FLAGS = ("--out", "--solver", "--input-target", "--terminal-cost", "--seed",
+                  "--duration", "--quiet",
                   "--meshcat", "--no-figures", "--no-replay")  # fmt: skip
 SCRIPTS = {"simulate.py": "simulate", "replay.py": "replay", "campaign.py": "campaign",
            "compare.py": "compare", "compare_illumination.py": "compare-illumination",

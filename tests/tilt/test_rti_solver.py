@@ -73,6 +73,8 @@ def condensed(data: OcpData, x0, Xlin, Ulin, refs, u_prev):
     cq.condense(x0, Xlin, Ulin, Xnext, A, B, refs, u_prev, data.state_weight, data.input_weight,
                 data.rate_weight, data.input_target, data.position_lower_m, data.position_upper_m,
                 S, Gt, H, g, C, lo, hi)  # fmt: skip
+    if data.terminal_weight is not None:
+        cq.add_terminal_cost(S, Gt, refs, data.terminal_excess(), H, g)
     return (Xnext, A, B), (S, Gt, H, g, C, lo, hi)
 
 
@@ -92,7 +94,8 @@ def sparse_qp_solution(data: OcpData, x0, Xlin, Ulin, refs, u_prev, lin):
     x = prog.NewContinuousVariables(N, NX, "x")
     Q, R, Rd = data.state_weight, data.input_weight, data.rate_weight
     for k in range(N):
-        prog.AddQuadraticErrorCost(np.diag(Q), refs[k], x[k])
+        last = k == N - 1 and data.terminal_weight is not None
+        prog.AddQuadraticErrorCost(data.terminal_weight if last else np.diag(Q), refs[k], x[k])
         prog.AddQuadraticErrorCost(np.diag(R), data.input_target, u[k])
         if k == 0:
             prog.AddQuadraticErrorCost(np.diag(Rd), u_prev, u[0])
@@ -115,10 +118,11 @@ def sparse_qp_solution(data: OcpData, x0, Xlin, Ulin, refs, u_prev, lin):
     return result.GetSolution(u), X
 
 
+@pytest.mark.parametrize("terminal", ["none", "lqr"])
 @pytest.mark.parametrize("seed", range(8))
-def test_condensed_qp_matches_sparse_qp(params: TiltQuadParams, seed: int) -> None:
+def test_condensed_qp_matches_sparse_qp(params: TiltQuadParams, seed: int, terminal: str) -> None:
     rng = np.random.default_rng(seed)
-    data = OcpData.from_config(NmpcConfig(input_target="hover"), params)
+    data = OcpData.from_config(NmpcConfig(input_target="hover", terminal_cost=terminal), params)
     low = seed % 2 == 1
     x0, Xlin, Ulin, refs, u_prev = random_linearisation(rng, params, low)
     lin, (S, Gt, H, g, C, lo, hi) = condensed(data, x0, Xlin, Ulin, refs, u_prev)
@@ -128,6 +132,8 @@ def test_condensed_qp_matches_sparse_qp(params: TiltQuadParams, seed: int) -> No
     U, X = np.empty((N, NU)), np.empty((N + 1, NX))
     cost = cq.expand_plan(S, Gt, Ulin, du, refs, u_prev, data.state_weight, data.input_weight,
                           data.rate_weight, data.input_target, U, X)  # fmt: skip
+    if data.terminal_weight is not None:  # expand_plan sums diag Q; the last stage's P − Q
+        cost += (X[N] - refs[N - 1]) @ data.terminal_excess() @ (X[N] - refs[N - 1])
     U_ref, X_ref = sparse_qp_solution(data, x0, Xlin, Ulin, refs, u_prev, lin)
     np.testing.assert_allclose(U, U_ref, atol=2e-6)
     np.testing.assert_allclose(X, X_ref, atol=1e-8)

@@ -10,7 +10,7 @@ import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.vehicle import Vehicle
-from tiltquad_drake.tilt.control.config import INPUT_TARGETS, SOLVERS
+from tiltquad_drake.tilt.control.config import INPUT_TARGETS, SOLVERS, TERMINAL_COSTS
 
 #: Signals every tilting-quadrotor log has, with their widths (``docs/formats.md``).
 LOG_SIGNALS: dict[str, int] = {
@@ -76,6 +76,13 @@ class TiltVehicle(Vehicle):
             {
                 "choices": INPUT_TARGETS,
                 "help": "override the NMPC's input-cost target (zero: the authors' code's)",
+            },
+        ),
+        "--terminal-cost": (
+            "nmpc.terminal_cost",
+            {
+                "choices": TERMINAL_COSTS,
+                "help": "override the NMPC's terminal weight P (none: the report's)",
             },
         ),
     }

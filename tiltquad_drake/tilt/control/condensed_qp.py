@@ -122,6 +122,42 @@ def condense(
 
 
 @numba.njit(cache=True)
+def add_terminal_cost(S, Gt, refs, excess, H, g):  # noqa: ANN001 - numba kernel
+    """Add ½‖x_N − r_N‖² in the weight ``excess`` = P − diag Q (13, 13, symmetric) to H, g.
+
+    x_N = s_N + Σ_j G_{N−1,j} δu_j, so H_ij += G_iᵀ E G_j and g_i += G_iᵀ E (s_N − r_N).
+    """
+    N = Gt.shape[0]
+    k = N - 1
+    ee = np.empty(NX)
+    for m in range(NX):
+        acc = 0.0
+        for n in range(NX):
+            acc += excess[m, n] * (S[N, n] - refs[k, n])
+        ee[m] = acc
+    eg = np.empty((N, NU, NX))  # (E G_j)ᵀ rows
+    for j in range(N):
+        for b in range(NU):
+            for m in range(NX):
+                acc = 0.0
+                for n in range(NX):
+                    acc += excess[m, n] * Gt[k, j, b, n]
+                eg[j, b, m] = acc
+    for i in range(N):
+        for a in range(NU):
+            acc = 0.0
+            for m in range(NX):
+                acc += Gt[k, i, a, m] * ee[m]
+            g[NU * i + a] += acc
+            for j in range(N):
+                for b in range(NU):
+                    acc = 0.0
+                    for m in range(NX):
+                        acc += Gt[k, i, a, m] * eg[j, b, m]
+                    H[NU * i + a, NU * j + b] += acc
+
+
+@numba.njit(cache=True)
 def obstacle_qp_rows(Gt, S, normal, lower, active, C, lo, hi, offset):  # noqa: ANN001
     """Rows ``offset``.. of (C, lo, hi): n_kj · x_{k+1}[0:3] ≥ lower_kj in δU, stage-major.
 

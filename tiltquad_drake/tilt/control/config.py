@@ -16,6 +16,7 @@ from tiltquad_drake.core.validation import (
 SOLVERS = ("snopt", "ipopt", "rti")
 RTI_QP_SOLVERS = ("condensed", "osqp", "clarabel")
 INPUT_TARGETS = ("zero", "hover")
+TERMINAL_COSTS = ("none", "lqr")
 
 
 @dataclasses.dataclass
@@ -70,6 +71,12 @@ class NmpcConfig:
     vehicle sinks to the floor (``docs/corrections.md``, R4). ``input_target`` 'zero' penalises
     u itself, as nlmpc does by default (a small steady thrust deficit results); 'hover'
     centres it on the hover wrench.
+
+    ``terminal_cost`` is eq. (7)'s P, the weight of the last predicted state. 'none' (the
+    report: "the final step weight matrix P is not considered") weights it with Q like every
+    stage; 'lqr' uses the cost-to-go of the infinite-horizon LQR with the same Q and R about
+    hover (the discrete Riccati solution of the RK4 model linearised there), so that the short
+    horizon behaves like an unbounded one in the tracking terms (docs/corrections.md, R14).
     """
 
     sample_period_s: float = 0.025
@@ -81,6 +88,7 @@ class NmpcConfig:
     input_rate_weights: list[float] = dataclasses.field(default_factory=lambda: [0.1] * 6)
     matlab_weight_semantics: bool = True
     input_target: str = "zero"
+    terminal_cost: str = "none"
     position_lower_m: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
     position_upper_m: list[float] = dataclasses.field(default_factory=lambda: [10.0, 10.0, 4.0])
     solver: str = "snopt"
@@ -119,6 +127,7 @@ class NmpcConfig:
         require_choice("solver", self.solver, SOLVERS)
         require_choice("rti_qp_solver", self.rti_qp_solver, RTI_QP_SOLVERS)
         require_choice("input_target", self.input_target, INPUT_TARGETS)
+        require_choice("terminal_cost", self.terminal_cost, TERMINAL_COSTS)
         bad_int = isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int)
         if bad_int or self.max_iterations < 0:
             raise ConfigError(f"max_iterations must be an integer >= 0, got {self.max_iterations}")

@@ -174,10 +174,16 @@ class NlpSolver:
         D = np.eye(N) - np.eye(N, k=-1)  # row k: u_k − u_{k−1}; u_{−1} enters the linear term
         input_hessian = 2.0 * (np.kron(np.eye(N), np.diag(R)) + np.kron(D.T @ D, np.diag(Rd)))
         state_hessian_diag = 2.0 * np.tile(Q, N)
+        P = data.terminal_weight
+        if P is not None:  # eq. (7)'s P on the last stage instead of diag Q
+            state_hessian_diag[-NX:] = 2.0 * np.diag(P)
         self._scale = scale = variable_scaling(np.diag(input_hessian), state_hessian_diag)
         self._su, self._sx = scale[: N * NU], scale[N * NU :]
         self._input_hessian = self._su[:, None] * input_hessian * self._su[None, :]
         self._state_hessian = np.diag(state_hessian_diag * self._sx**2)
+        if P is not None:
+            sN = self._sx[-NX:]
+            self._state_hessian[-NX:, -NX:] = 2.0 * sN[:, None] * P * sN[None, :]
 
         prog = self._prog = MathematicalProgram()
         # Vectors, not matrices: the program's variable order is then exactly z.
@@ -248,6 +254,8 @@ class NlpSolver:
     def _update_costs(self, references: np.ndarray, previous_input: np.ndarray) -> None:
         d = self._data
         Qr = references * d.state_weight
+        if d.terminal_weight is not None:
+            Qr[-1] = d.terminal_weight @ references[-1]
         self._state_cost.UpdateCoefficients(
             self._state_hessian, -2.0 * Qr.ravel() * self._sx, float(np.sum(Qr * references)), True
         )

@@ -36,6 +36,7 @@ from tiltquad_drake.tilt.control.interface import (
     ObstacleRows,
 )
 from tiltquad_drake.tilt.control.model import NU, NX, PredictionModel
+from tiltquad_drake.tilt.control.terminal_cost import lqr_terminal_weight
 from tiltquad_drake.tilt.params import TiltQuadParams
 from tiltquad_drake.tilt.room import (
     DEFAULT_ROOM,
@@ -168,6 +169,8 @@ class OcpData:
     position_lower_m: np.ndarray
     position_upper_m: np.ndarray
     obstacles: ObstacleData | None = None
+    # P (13, 13) of the last stage instead of diag Q; None: Q there too (the report).
+    terminal_weight: np.ndarray | None = None
 
     @classmethod
     def from_config(
@@ -185,10 +188,16 @@ class OcpData:
         if config.obstacles.enabled:
             obstacles = ObstacleData.build(config, shape or REFERENCE_SHAPE, room)
         target = params.hover_wrench() if config.input_target == "hover" else np.zeros(NU)
+        model = PredictionModel.from_params(params, config.quaternion_stabilization)
+        terminal = None
+        if config.terminal_cost == "lqr":
+            terminal = lqr_terminal_weight(
+                model, Q, R, config.sample_period_s, params.hover_wrench()
+            )
         return cls(
             horizon=config.horizon,
             step_s=config.sample_period_s,
-            model=PredictionModel.from_params(params, config.quaternion_stabilization),
+            model=model,
             state_weight=Q,
             input_weight=R,
             rate_weight=Rd,
@@ -196,7 +205,14 @@ class OcpData:
             position_lower_m=np.asarray(config.position_lower_m, float),
             position_upper_m=np.asarray(config.position_upper_m, float),
             obstacles=obstacles,
+            terminal_weight=terminal,
         )
+
+    def terminal_excess(self) -> np.ndarray | None:
+        """P − diag Q, what the last stage adds to the per-stage cost (None without P)."""
+        if self.terminal_weight is None:
+            return None
+        return self.terminal_weight - np.diag(self.state_weight)
 
 
 def align_reference_quaternions(references: np.ndarray, q_current: np.ndarray) -> np.ndarray:
@@ -222,11 +238,14 @@ def evaluate_cost(
     e = states[1:] - references
     du = np.diff(np.vstack([previous_input, inputs]), axis=0)
     eu = inputs - data.input_target
-    return float(
+    cost = float(
         np.sum(e * e * data.state_weight)
         + np.sum(eu * eu * data.input_weight)
         + np.sum(du * du * data.rate_weight)
     )
+    if data.terminal_weight is not None:
+        cost += float(e[-1] @ data.terminal_excess() @ e[-1])
+    return cost
 
 
 def shift_plan(inputs: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -106,6 +106,8 @@ class RtiSolver:
                 data.position_upper_m,
             )
         )
+        excess = data.terminal_excess()
+        self._terminal = None if excess is None else np.ascontiguousarray(excess)
         # Zeros, not np.empty: a solve that fails before condensing (max_iterations 0, a
         # non-finite warm start) leaves them as they are, and the soft program reads them.
         self._xlin = np.zeros((N, NX))
@@ -220,6 +222,8 @@ class RtiSolver:
             )
             cq.condense(x0, xlin, ulin, xnext, A, B, refs, u_prev, q, r, rd, ut, p_lo, p_hi,
                         S, Gt, H, g, C, lo, hi)  # fmt: skip
+            if self._terminal is not None:
+                cq.add_terminal_cost(S, Gt, refs, self._terminal, H, g)
             rows = self._rows
             if rows is not None:
                 if not np.all(np.isfinite(warm_states)):
@@ -269,6 +273,9 @@ class RtiSolver:
             inputs = np.empty((N, NU))
             states = np.empty((N + 1, NX))
             cost = cq.expand_plan(S, Gt, ulin, du, refs, u_prev, q, r, rd, ut, inputs, states)
+            if self._terminal is not None:
+                e = states[N] - refs[N - 1]
+                cost += float(e @ self._terminal @ e)
             if not np.isfinite(cost):
                 return self._failure(warm_inputs, warm_states)
             obstacles = None

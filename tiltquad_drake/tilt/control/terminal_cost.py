@@ -1,0 +1,42 @@
+"""Eq. (7)'s terminal weight P: the cost-to-go of the hover LQR with the OCP's own Q and R.
+
+With N = 5 (0.125 s) and no P the report's controller barely sees the future: over the horizon
+a z offset costs about as much as the velocity that would remove it, so the z error decays with
+a time constant of about 10 s (measured; docs/corrections.md, R14). The Riccati solution P
+of the RK4 model linearised at hover is the cost the infinite-horizon controller would still
+pay from the last predicted state on, so ‖x_N − r_N‖²_P makes the short horizon act like an
+unbounded one wherever the linearisation holds. Only the input-rate term is left out (it would
+make the previous input a state).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.math import DiscreteAlgebraicRiccatiEquation
+
+from tiltquad_drake.tilt.control.model import NU, NX, PredictionModel, rk4_step_jacobians
+
+
+def lqr_terminal_weight(
+    model: PredictionModel,
+    state_weight: np.ndarray,
+    input_weight: np.ndarray,
+    step_s: float,
+    hover_wrench: np.ndarray,
+) -> np.ndarray:
+    """P (13, 13), symmetric, P ⪰ diag(Q): the DARE solution for the RK4 step of length
+    ``step_s`` about hover (level, at rest, input ``hover_wrench``) with weights diag(Q), diag(R).
+
+    Raises ``ValueError`` when R is not positive definite (the Riccati equation then has no
+    unique solution)."""
+    Q = np.diag(np.asarray(state_weight, float).reshape(NX))
+    R = np.diag(np.asarray(input_weight, float).reshape(NU))
+    if not np.all(np.diag(R) > 0.0):
+        raise ValueError(
+            f"terminal_cost 'lqr' needs every input weight > 0, got {list(np.diag(R))}"
+        )
+    x = np.zeros(NX)
+    x[6] = 1.0  # the dynamics do not depend on position: any hover point gives the same A, B
+    _, A, B = rk4_step_jacobians(model, x[None], np.asarray(hover_wrench, float)[None], step_s)
+    P = DiscreteAlgebraicRiccatiEquation(A[0], B[0], Q, R)
+    return 0.5 * (P + P.T)
