@@ -6,8 +6,10 @@ random_seed: 0
 simulation_duration: 25.0
 tilt:
   wind: {mode: constant, constant_force_n: [2.5, 2.5, 0.0]}
-  # Input cost about the hover wrench, not zero (docs/corrections.md): the authors' code's zero
-  # target leaves a steady thrust deficit, and with it the constant-wind peak error is 10.5 cm
-  # instead of 9.5 cm (> 10 cm).
-  # Run with --input-target zero for the authors' code's behaviour.
-  nmpc: {solver: snopt, input_target: hover, obstacles: {enabled: true}}
+  # The report's NMPC (eq. 7, N = 5, its Q and R) with two documented choices
+  # (docs/corrections.md): the input cost about the hover wrench (R5: the authors' code's zero
+  # target leaves a steady thrust deficit), and eq. (7)'s terminal weight P as the hover LQR's
+  # cost-to-go (R14: without P the z error decays with a ~10 s time constant, so the climb over
+  # the sill is still felt 7 s later). --input-target zero --terminal-cost none fly the report's
+  # controller as the authors coded it.
+  nmpc: {solver: snopt, input_target: hover, terminal_cost: lqr, obstacles: {enabled: true}}

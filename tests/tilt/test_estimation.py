@@ -23,9 +23,11 @@ DIAGRAMS = Path(__file__).resolve().parents[2] / "diagrams"
 NOISE = SensorNoiseConfig(position_sigma_m=0.01, attitude_sigma_rad=0.01)
 
 
-def _simulate(name, duration_s, **tilt_changes):
+def _simulate(name, duration_s, terminal_cost=None, **tilt_changes):
     scenario = load_scenario(DIAGRAMS / f"{name}.yaml")
     scenario.tilt.nmpc.solver = "rti"
+    if terminal_cost is not None:
+        scenario.tilt.nmpc.terminal_cost = terminal_cost
     for key, value in tilt_changes.items():
         setattr(scenario.tilt, key, value)
     scenario.tilt.validate()
@@ -177,9 +179,12 @@ def test_flying_on_the_estimate_tracks_as_the_truth_fed_offset_free_run_at_20s()
     # the same way (the disturbance observer on): within 1 cm at 20 s (measured 1.46 against
     # 1.13 cm). The report's truth-fed controller, without the force estimate, is the worse
     # one (measured 6.32 cm): the filter costs less than the offset it removes.
+    # tilt_ekf flies the report's NMPC without a terminal weight: its truth-fed counterparts
+    # are tilt_nominal with terminal_cost none.
     _, ekf, _ = _simulate("tilt_ekf", 20.0)
-    _, observer, _ = _simulate("tilt_nominal", 20.0, disturbance_observer=_observer_on())
-    _, report, _ = _simulate("tilt_nominal", 20.0)
+    on = _observer_on()
+    _, observer, _ = _simulate("tilt_nominal", 20.0, "none", disturbance_observer=on)
+    _, report, _ = _simulate("tilt_nominal", 20.0, "none")
     flown, offset_free, plain = (_error_at(log, 20.0) for log in (ekf, observer, report))
     assert abs(flown - offset_free) < 0.01
     assert flown < plain - 0.03

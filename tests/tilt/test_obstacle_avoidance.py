@@ -313,11 +313,14 @@ def test_closed_loop_through_the_window_keeps_clear(name, solver):
     assert m["obstacle_slack_steps_after_1s"] == 0 and m["obstacle_binding_steps"] > 0
 
 
-def test_without_rows_the_physical_airframe_hits_wall_2():
-    # The report's controller on its own path with the real vehicle's size: the rotor tips hit
-    # wall 2's end (the measured tip clearance of the reference runs is −0.23 m there).
+@pytest.mark.parametrize("terminal", ["none", "lqr"])
+def test_without_rows_the_physical_airframe_hits_wall_2(terminal):
+    # The report's controller (none), or the shipped one (lqr), on the report's path with the
+    # real vehicle's size: the rotor tips hit wall 2's end (the measured tip clearance of the
+    # reference-shape runs is −0.23 m there).
     scenario = load_scenario(DIAGRAMS / "tilt_physical.yaml")
     scenario.tilt.nmpc.solver = "rti"
+    scenario.tilt.nmpc.terminal_cost = terminal
     scenario.tilt.nmpc.obstacles.enabled = False
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

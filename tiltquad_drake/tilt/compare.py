@@ -9,6 +9,7 @@ from matplotlib.figure import Figure
 from tiltquad_drake.core.io import write_text_atomic
 from tiltquad_drake.core.plotting import axis_label, figure_grid, plot_actual, save_figures
 from tiltquad_drake.tilt import metrics
+from tiltquad_drake.tilt.metrics import position_error_max_away_from_rows as away_peak
 from tiltquad_drake.tilt.run import RunResult, run_tilt
 from tiltquad_drake.vehicles import load_scenario
 
@@ -22,6 +23,8 @@ ROWS = (
     ("position_error_at_20s", "position error at 20 s [m]", "{:.4f}"),
     ("position_error_final", "position error final [m]", "{:.4f}"),
     ("position_error_max_after_1s", "position error max after 1 s [m]", "{:.4f}"),
+    # From the log, not metrics.json: see metrics.away_from_rows.
+    ("position_error_max_away_from_rows", "… away from the obstacle rows [m]", "{:.4f}"),
     ("position_error_rms", "position error RMS [m]", "{:.4f}"),
     ("orientation_error_final", "orientation error final [rad]", "{:.2e}"),
     ("body_force_final", "body force final (mean of last 1 s) [N]", "{:.3f}"),
@@ -65,7 +68,12 @@ def compare_tilt(
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the path's documented clearance warning
             runs[name] = run_tilt(scenario, out_dir / name, duration_s=duration_s)
-    table = metrics_table({n: r.metrics for n, r in runs.items()})
+    table = metrics_table(
+        {
+            n: {**r.metrics, "position_error_max_away_from_rows": away_peak(r.log)}
+            for n, r in runs.items()
+        }
+    )
     header = f"# Tilting quadrotor, the report's scenarios (solver: {solver or 'per scenario'})\n\n"
     write_text_atomic(out_dir / "compare.md", header + table)
 

@@ -44,6 +44,31 @@ def angular_velocity_error(log: dict[str, np.ndarray]) -> np.ndarray:
     return np.linalg.norm(x.angular_velocity.T - ref.angular_velocity.T, axis=1)
 
 
+def away_from_rows(
+    log: dict[str, np.ndarray], *, before_s: float = 0.25, after_s: float = 1.0
+) -> np.ndarray:
+    """Samples at least ``before_s`` before and ``after_s`` after every sample at which an
+    obstacle row of the NMPC binds (all samples for a log without obstacle rows).
+
+    The parts of the path "away from the walls" where the issue compares the report's figures
+    and the controller with and without rows: 0.25 s is the horizon seeing a wall coming twice
+    over, 1 s what a wall's push leaves behind with the terminal weight on (docs/results.md).
+    """
+    t = log["time"]
+    away = np.ones(t.shape, bool)
+    if "obstacle_stats" not in log:
+        return away
+    for tb in t[log["obstacle_stats"][:, 2] > 0.5]:
+        away &= ~((t >= tb - before_s - 1e-9) & (t <= tb + after_s + 1e-9))
+    return away
+
+
+def position_error_max_away_from_rows(log: dict[str, np.ndarray]) -> float | None:
+    """The largest position error after the first second at samples :func:`away_from_rows`."""
+    keep = away_from_rows(log) & (log["time"] >= 1.0)
+    return float(np.max(position_error(log)[keep])) if keep.any() else None
+
+
 def _value_at(time: np.ndarray, values: np.ndarray, t: float) -> float | None:
     """The sample at time ``t`` (nearest sample at or before it), None if not reached."""
     if time.size == 0 or t > time[-1] + 1e-9:
