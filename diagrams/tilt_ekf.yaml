@@ -12,7 +12,8 @@ simulation_duration: 25.0
 simulator: {integration_scheme: runge_kutta2, use_error_control: false, max_step_size: 0.0025}
 tilt:
   wind: {mode: none}
-  # As tilt_nominal.yaml: input cost about the hover wrench (docs/corrections.md).
+  # As tilt_nominal.yaml: input cost about the hover wrench (docs/corrections.md), but the
+  # report's controller without the terminal weight P (R14), as the filter was measured.
   nmpc: {solver: snopt, input_target: hover, obstacles: {enabled: true}}
   # Sensor and filter defaults: docs/sources.md#estimation; every field: docs/formats.md.
   estimation: {mode: ekf}

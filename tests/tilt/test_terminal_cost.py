@@ -50,6 +50,20 @@ def test_the_weight_is_what_the_lqr_closed_loop_goes_on_to_pay():
         assert paid == pytest.approx(x0 @ P @ x0, rel=1e-9)
 
 
+def test_the_translational_modes_are_the_cheap_control_lqr_poles():
+    # With cheap control, the LQR of a double integrator with cost q_p e² + q_v ė² has its slow
+    # pole at −√(q_p/q_v): z at 1/s (Q_z = Q_vz = 10²), x and y at 4/s (Q = 40², Q_v = 10²).
+    # Per 25 ms step: e^−0.025 = 0.9753 and e^−0.1 = 0.9048 (measured 0.97531, 0.90463).
+    data = OcpData.from_config(NmpcConfig(terminal_cost="lqr"), PARAMS)
+    A, B = _linear_hover_model(data)
+    K = _lqr_gain(data.terminal_weight, A, B, data.input_weight)
+    modes, vectors = np.linalg.eig(A - B @ K)
+    for axis, rate in ((2, 1.0), (0, 4.0), (1, 4.0)):
+        along = np.abs(vectors[axis]) + np.abs(vectors[axis + 3])  # position and velocity
+        slowest = np.abs(modes[along > 0.5 * along.max()]).max()
+        assert slowest == pytest.approx(np.exp(-rate * data.step_s), abs=1e-3)
+
+
 def test_the_lqr_weight_needs_positive_input_weights():
     data = OcpData.from_config(NmpcConfig(), PARAMS)
     R = np.full(NU, 0.01)
