@@ -165,6 +165,18 @@ BAD_SCENARIOS = {
         T + "  nmpc: {input_weights: [0.1, 0.1, -0.1, 0.1, 0.1, 0.1]}\n",
         r"tilt\.nmpc\.input_weights must be >= 0",
     ),
+    "terminal cost unknown": (
+        T + "  nmpc: {terminal_cost: riccati}\n",
+        r"tilt\.nmpc\.terminal_cost must be one of \['none', 'lqr'\], got 'riccati'",
+    ),
+    "terminal cost without stabilisation": (
+        T + "  nmpc: {terminal_cost: lqr, quaternion_stabilization: 0.0}\n",
+        r"terminal_cost 'lqr' needs quaternion_stabilization > 0 .*, got 0\.0",
+    ),
+    "terminal cost with a free input": (
+        T + "  nmpc: {terminal_cost: lqr, input_weights: [0.1, 0.1, 0.1, 0.1, 0.1, 0.0]}\n",
+        r"terminal_cost 'lqr' needs every input weight > 0",
+    ),
     "illum weights length": (
         IL + "  mpc: {state_weights: [1, 2]}\n",
         r"illumination\.mpc\.state_weights must have 12 entries",

@@ -30,7 +30,8 @@ def _flew_safely(metrics):
 def test_wind_ekf_flight_is_offset_free_on_a_consistent_filter(tmp_path):
     log, m = _fly("tilt_wind_ekf", "rti", tmp_path)
     _flew_safely(m)
-    # Measured: final error 0.66 cm (the report's controller, tilt_wind: 7.4 cm); estimation
+    # Measured: final error 0.66 cm (the report's controller on true state, tilt_wind with
+    # --terminal-cost none: 7.4 cm); estimation
     # RMS 0.49 mm and 0.56 mrad.
     assert m["position_error_final"] <= 0.01
     rms = m["estimation_error_rms"]

@@ -200,8 +200,8 @@ def test_physical_monitor_sees_the_tilted_airframe():
 SOLVERS = ["rti", "snopt", "ipopt"]
 
 
-def _solver(name, enabled, shape=REFERENCE):
-    config = NmpcConfig(solver=name, input_target="hover")
+def _solver(name, enabled, shape=REFERENCE, terminal="none"):
+    config = NmpcConfig(solver=name, input_target="hover", terminal_cost=terminal)
     config.obstacles.enabled = enabled
     return make_solver(config, PARAMS, shape=shape)
 
@@ -221,14 +221,15 @@ def _iterate(solver, x0, target, steps):
     return result
 
 
+@pytest.mark.parametrize("terminal", ["none", "lqr"])
 @pytest.mark.parametrize("name", SOLVERS)
-def test_a_plan_that_would_cross_wall_2_is_kept_out_of_it(name):
+def test_a_plan_that_would_cross_wall_2_is_kept_out_of_it(name, terminal):
     # 0.35 m in front of wall 2 (x = 3), flying at it at 2 m/s, the reference behind the wall.
     x0 = hover_state(np.array([3.35, 2.5, 1.5]))
     x0[3] = -2.0
-    free = _iterate(_solver(name, False), x0, [2.5, 2.5, 1.5], 3)
+    free = _iterate(_solver(name, False, terminal=terminal), x0, [2.5, 2.5, 1.5], 3)
     assert free.states[-1, 0] < 3.0 + 0.28  # without rows the plan cuts into the wall
-    result = _iterate(_solver(name, True), x0, [2.5, 2.5, 1.5], 3)
+    result = _iterate(_solver(name, True, terminal=terminal), x0, [2.5, 2.5, 1.5], 3)
     clearance = ROOM.distances(result.states[1:, 0:3], 0.28, 0.05).min(axis=1)
     # Measured: the margin to 1e-16 m (RTI, SNOPT: a face, exact), 2.3e-8 m (IPOPT).
     assert clearance.min() >= 0.03 - 1e-6
@@ -236,14 +237,15 @@ def test_a_plan_that_would_cross_wall_2_is_kept_out_of_it(name):
     assert np.any(result.obstacles.status == ROW_BINDING)
 
 
+@pytest.mark.parametrize("terminal", ["none", "lqr"])
 @pytest.mark.parametrize("name", SOLVERS)
-def test_an_infeasible_margin_is_taken_by_the_slack(name):
+def test_an_infeasible_margin_is_taken_by_the_slack(name, terminal):
     # An airframe 1.2 m high cannot keep 3 cm from both the sill and the lintel of the 1 m
     # window: the hard rows are infeasible, the L1 slack keeps the problem solvable and shares
     # the violation; the soft solution splits it between the two rows.
     tall = VehicleShape("tall", 0.2, 0.6, False)
     x0 = hover_state(np.array([5.0, 5.0, 2.5]))
-    result = _iterate(_solver(name, True, tall), x0, [5.0, 5.0, 2.5], 2)
+    result = _iterate(_solver(name, True, tall, terminal), x0, [5.0, 5.0, 2.5], 2)
     rows = result.obstacles
     assert np.any(rows.status == ROW_SLACK)
     # Each stage needs 2·(0.6 + 0.03) − 1 = 0.26 m of slack in all (the two rows' sum).
@@ -294,7 +296,7 @@ def test_closed_loop_through_the_window_keeps_clear(name, solver):
     assert log["safety"][:, 0].min() >= 0.02
     binding = log["obstacle_stats"][:, 2] > 0.5
     near_sill = (t > 7.5) & (t < 9.0)
-    assert binding[near_sill].any()  # the sill's row pushed the vehicle up
+    assert binding[near_sill].any()  # the sill's row held the vehicle back until above it
     assert not np.any(log["obstacle_stats"][t >= 1.0, 0] > SLACK_TOL_M)
     stages = log["predicted_positions"].reshape(t.size, -1, 3)
     assert stages.shape[1] == 6  # N + 1 predicted positions

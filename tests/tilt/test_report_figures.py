@@ -57,6 +57,10 @@ def test_the_reports_figures_hold_with_the_rows_on(runs):
     assert _at(nominal, metrics.position_error(nominal), 20.0) <= 0.08
     assert metrics.position_error_max_away_from_rows(wind) <= 0.10
     assert metrics.position_error(noise)[-1] <= 0.04
+    # What P buys, a few times the measured figures (without P: 6.3 cm, 11.4 cm, 3.7 cm).
+    assert _at(nominal, metrics.position_error(nominal), 20.0) <= 0.003
+    assert metrics.position_error_max_away_from_rows(wind) <= 0.06
+    assert metrics.position_error(noise)[-1] <= 0.002
     # Under constant wind the commanded body force cancels it: −2.5 N on x and y at the end.
     force = wind["wrench_command"][wind["time"] >= 24.0, 0:2].mean(axis=0)
     np.testing.assert_allclose(force, [-2.5, -2.5], atol=0.02)  # measured −2.504

@@ -34,7 +34,7 @@ def test_the_weight_is_what_the_lqr_closed_loop_goes_on_to_pay():
     P, Q, R = data.terminal_weight, data.state_weight, data.input_weight
     np.testing.assert_array_equal(P, P.T)
     # P ⪰ Q: the cost-to-go includes the stage it starts from (measured min eigenvalue of P − Q:
-    # 0 up to 1e-10, along the quaternion's norm, which no input moves).
+    # 0.0038, 2e-7 of P's largest entry, along the body rates).
     assert np.linalg.eigvalsh(P - np.diag(Q)).min() > -1e-8 * np.abs(P).max()
     A, B = _linear_hover_model(data)
     K = _lqr_gain(P, A, B, R)
@@ -46,7 +46,8 @@ def test_the_weight_is_what_the_lqr_closed_loop_goes_on_to_pay():
             u = -K @ x
             paid += x @ (Q * x) + u @ (R * u)
             x = (A - B @ K) @ x
-        # The sum of the stage costs along the closed loop is x0ᵀ P x0 (measured to 3e-15).
+        # The sum of the stage costs along the closed loop is x0ᵀ P x0 (measured relative
+        # errors 1.7–5.5e-13).
         assert paid == pytest.approx(x0 @ P @ x0, rel=1e-9)
 
 
@@ -76,6 +77,18 @@ def test_the_lqr_weight_needs_positive_input_weights():
         )
 
 
+def test_a_model_no_input_can_stabilise_is_refused_with_the_field_named():
+    # Without the quaternion-norm stabilisation the norm is a mode at eigenvalue 1 that no
+    # input moves: no stabilising Riccati solution. Drake would stop on a failed assertion.
+    with pytest.raises(ConfigError, match="quaternion_stabilization > 0"):
+        NmpcConfig(terminal_cost="lqr", quaternion_stabilization=0.0)
+    config = NmpcConfig()
+    config.quaternion_stabilization = 0.0
+    model = OcpData.from_config(config, PARAMS).model
+    with pytest.raises(ValueError, match="no stabilising solution"):
+        lqr_terminal_weight(model, config.quadratic_weights()[0], np.full(NU, 0.01), 0.025, HOVER)
+
+
 def test_an_unknown_terminal_cost_names_the_field_and_the_choices():
     with pytest.raises(ConfigError, match=r"terminal_cost.*'none'.*'lqr'"):
         NmpcConfig(terminal_cost="riccati")
@@ -89,14 +102,23 @@ def test_an_unknown_terminal_cost_names_the_field_and_the_choices():
 # velocity offsets at the hover attitude keep the RK4 model exactly affine, so this holds to the
 # solvers' precision, for any horizon. Without P the short horizon is far from it.
 
-# (first input in N, relative cost); measured at N = 5: rti 2.6e-13, 2.2e-14; snopt 3.7e-3,
-# 2.2e-6 (its major optimality tolerance); ipopt 3.3e-5, 3.1e-8.
-TOLERANCE = {"rti": (1e-9, 1e-12), "snopt": (1e-2, 1e-5), "ipopt": (2e-4, 3e-7)}
+# (first input in N, relative cost); measured at N = 5: rti 2.6e-13, 2.2e-14; rti through OSQP
+# 2.8e-7, 4.6e-13 (its eps 1e-6); through Clarabel 6.6e-13, 1.6e-14; snopt 3.7e-3, 2.2e-6 (its
+# major optimality tolerance); ipopt 3.3e-5, 3.1e-8.
+TOLERANCE = {
+    "rti": (1e-9, 1e-12),
+    "rti-osqp": (2e-6, 1e-11),
+    "rti-clarabel": (1e-9, 1e-12),
+    "snopt": (1e-2, 1e-5),
+    "ipopt": (2e-4, 3e-7),
+}
 
 
 def _offset_problem(solver_name: str, terminal: str, horizon: int = 5):
+    name, _, qp = solver_name.partition("-")
     config = NmpcConfig(
-        solver=solver_name,
+        solver=name,
+        rti_qp_solver=qp or "condensed",
         horizon=horizon,
         input_target="hover",
         input_rate_weights=[0.0] * NU,
@@ -112,7 +134,7 @@ def _offset_problem(solver_name: str, terminal: str, horizon: int = 5):
     return solver, data, x0, dx, refs, u, x
 
 
-@pytest.mark.parametrize("solver_name", ["rti", "snopt", "ipopt"])
+@pytest.mark.parametrize("solver_name", list(TOLERANCE))
 @pytest.mark.parametrize("horizon", [1, 5])
 def test_with_the_lqr_weight_the_short_horizon_is_the_lqr(solver_name, horizon):
     solver, data, x0, dx, refs, u, x = _offset_problem(solver_name, "lqr", horizon)

@@ -50,9 +50,10 @@ def away_from_rows(
     """Samples at least ``before_s`` before and ``after_s`` after every sample at which an
     obstacle row of the NMPC binds (all samples for a log without obstacle rows).
 
-    The parts of the path "away from the walls" where the issue compares the report's figures
-    and the controller with and without rows: 0.25 s is the horizon seeing a wall coming twice
-    over, 1 s what a wall's push leaves behind with the terminal weight on (docs/results.md).
+    The parts of the path "away from the walls" where docs/results.md compares the report's
+    figures: 0.25 s is twice the N = 5 horizon seeing a wall coming, 1 s the closed loop's
+    time constant with the terminal weight on; a push is not forgotten by then (13 mm left on
+    the report's path), so the with/without-rows comparison uses a longer ``after_s``.
     """
     t = log["time"]
     away = np.ones(t.shape, bool)

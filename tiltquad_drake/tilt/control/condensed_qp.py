@@ -149,12 +149,17 @@ def add_terminal_cost(S, Gt, refs, excess, H, g):  # noqa: ANN001 - numba kernel
             for m in range(NX):
                 acc += Gt[k, i, a, m] * ee[m]
             g[NU * i + a] += acc
-            for j in range(N):
-                for b in range(NU):
-                    acc = 0.0
-                    for m in range(NX):
-                        acc += Gt[k, i, a, m] * eg[j, b, m]
-                    H[NU * i + a, NU * j + b] += acc
+    nv = NU * N
+    for row in range(nv):  # the lower triangle, mirrored: H stays exactly symmetric
+        i, a = row // NU, row % NU
+        for col in range(row + 1):
+            j, b = col // NU, col % NU
+            acc = 0.0
+            for m in range(NX):
+                acc += Gt[k, i, a, m] * eg[j, b, m]
+            H[row, col] += acc
+            if col != row:
+                H[col, row] = H[row, col]
 
 
 @numba.njit(cache=True)

@@ -64,6 +64,8 @@ class NmpcConfig:
 
         J = Σ_{k=1..N} ‖x_k − r_k‖²_Q + Σ_{k=0..N−1} ‖u_k − u_target‖²_R + ‖u_k − u_{k−1}‖²_Rd
 
+    (with ``terminal_cost: lqr`` the k = N state term weighted by P instead of Q)
+
     where u_{−1} is the previously applied input and r_k the reference at t + k·Ts. With
     ``matlab_weight_semantics`` (default) the printed weights w are used as MATLAB uses them,
     inside the square: Q = diag(w²). The printed numbers used directly as quadratic weights make
@@ -77,6 +79,9 @@ class NmpcConfig:
     stage; 'lqr' uses the cost-to-go of the infinite-horizon LQR with the same Q and R about
     hover (the discrete Riccati solution of the RK4 model linearised there), so that the short
     horizon behaves like an unbounded one in the tracking terms (docs/corrections.md, R14).
+    P is the quadratic part of the cost-to-go about hover, so it fits ``input_target: hover``;
+    with 'zero' the input cost's linear part (the hover thrust paid at every stage) is not in
+    it, and the thrust deficit of the zero target remains.
     """
 
     sample_period_s: float = 0.025
@@ -128,6 +133,8 @@ class NmpcConfig:
         require_choice("rti_qp_solver", self.rti_qp_solver, RTI_QP_SOLVERS)
         require_choice("input_target", self.input_target, INPUT_TARGETS)
         require_choice("terminal_cost", self.terminal_cost, TERMINAL_COSTS)
+        if self.terminal_cost == "lqr":
+            self._validate_lqr()
         bad_int = isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int)
         if bad_int or self.max_iterations < 0:
             raise ConfigError(f"max_iterations must be an integer >= 0, got {self.max_iterations}")
@@ -135,6 +142,19 @@ class NmpcConfig:
         require_nonnegative("quaternion_stabilization", self.quaternion_stabilization)
         self.obstacles.validate()
         return self
+
+    def _validate_lqr(self) -> None:
+        """What the Riccati equation of ``terminal_cost: lqr`` needs to have a solution."""
+        if not np.all(np.asarray(self.input_weights, float) > 0):
+            raise ConfigError(
+                f"terminal_cost 'lqr' needs every input weight > 0, got {list(self.input_weights)}"
+            )
+        if not self.quaternion_stabilization > 0:
+            raise ConfigError(
+                "terminal_cost 'lqr' needs quaternion_stabilization > 0 (without it the "
+                "quaternion's norm is a mode no input can move and the Riccati equation has no "
+                f"stabilising solution), got {self.quaternion_stabilization}"
+            )
 
     def quadratic_weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Diagonals of Q (13), R (6), Rd (6) as used in the quadratic cost."""

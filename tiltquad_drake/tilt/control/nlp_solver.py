@@ -66,7 +66,8 @@ _SNOPT_INFEASIBLE = (5, 6)
 def variable_scaling(input_hessian_diag: np.ndarray, state_hessian_diag: np.ndarray) -> np.ndarray:
     """Scale s_i = 1/√H_ii of each variable (H the cost Hessian in z; s_i = 1 where H_ii = 0).
 
-    In z̃ = z/s the cost Hessian has a unit diagonal (exactly the identity on the states), so the
+    In z̃ = z/s the cost Hessian has a unit diagonal (the identity on the states, but for the
+    dense last-stage block of a terminal weight P), so the
     quasi-Newton Hessians of SNOPT and IPOPT, which start from a multiple of the identity, start
     almost exact. With the raw weights (0.06 … 3200) SNOPT needs 16–60 function evaluations per
     solve; scaled, 5–8.

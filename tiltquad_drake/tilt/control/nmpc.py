@@ -73,7 +73,8 @@ class TiltQuadNmpc(LeafSystem):
     Every Ts (offset 0) a discrete update solves the OCP from the measured state with u_{−1} =
     the input applied so far, warm-started from the last plan shifted; outputs only read the
     state. Cost: J = Σ_{k=1..N} ‖x_k − r_k‖²_Q + Σ_{k=0..N−1} ‖u_k − u_target‖²_R +
-    ‖u_k − u_{k−1}‖²_Rd, with the room bounds on the predicted positions.
+    ‖u_k − u_{k−1}‖²_Rd (with ``terminal_cost: lqr`` the k = N state term weighted by eq. (7)'s P),
+    with the room bounds on the predicted positions.
 
     Failure policy (this system's alone; the back end only solves and reports its numerical
     success, see :func:`~tiltquad_drake.core.solve_guard.guarded_solve`): when the solve fails,

@@ -25,10 +25,14 @@ def lqr_terminal_weight(
     hover_wrench: np.ndarray,
 ) -> np.ndarray:
     """P (13, 13), symmetric, P ⪰ diag(Q): the DARE solution for the RK4 step of length
-    ``step_s`` about hover (level, at rest, input ``hover_wrench``) with weights diag(Q), diag(R).
+    ``step_s`` about hover (level, yaw 0, at rest, input ``hover_wrench``) with weights diag(Q),
+    diag(R). The shipped references keep yaw 0; at another yaw P is the same cost in a rotated
+    frame, which this weight only approximates.
 
-    Raises ``ValueError`` when R is not positive definite (the Riccati equation then has no
-    unique solution)."""
+    Raises ``ValueError`` when R is not positive definite or the linearised model is not
+    stabilisable (no quaternion-norm stabilisation): the Riccati equation then has no
+    stabilising solution. Drake reports that as a failed assertion (``SystemExit``), which
+    would get past ``except Exception``; it is turned into the ``ValueError`` here."""
     Q = np.diag(np.asarray(state_weight, float).reshape(NX))
     R = np.diag(np.asarray(input_weight, float).reshape(NU))
     if not np.all(np.diag(R) > 0.0):
@@ -36,7 +40,15 @@ def lqr_terminal_weight(
             f"terminal_cost 'lqr' needs every input weight > 0, got {list(np.diag(R))}"
         )
     x = np.zeros(NX)
-    x[6] = 1.0  # the dynamics do not depend on position: any hover point gives the same A, B
+    x[6] = 1.0  # the dynamics do not depend on position: any level hover gives the same A, B
     _, A, B = rk4_step_jacobians(model, x[None], np.asarray(hover_wrench, float)[None], step_s)
-    P = DiscreteAlgebraicRiccatiEquation(A[0], B[0], Q, R)
+    try:
+        P = DiscreteAlgebraicRiccatiEquation(A[0], B[0], Q, R)
+    except SystemExit as exc:
+        if not str(exc).startswith("Failure at"):
+            raise
+        raise ValueError(
+            f"terminal_cost 'lqr': the Riccati equation of the hover model has no stabilising "
+            f"solution ({str(exc).splitlines()[0]})"
+        ) from None
     return 0.5 * (P + P.T)
