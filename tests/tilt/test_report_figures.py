@@ -75,10 +75,12 @@ def test_where_no_row_binds_the_rows_leave_the_flight_unchanged(runs, name):
     apart = np.linalg.norm(with_rows["state"][:, 0:3] - without["state"][:, 0:3], axis=1)
     # Before the first row binds (the floor, 2.7 s) the two runs are the same bits.
     assert np.all(apart[t < first - 0.25] == 0.0)
-    # After the sill's rows release (8.5 s) the difference decays with the closed loop's time
-    # constant: measured 13.1 mm 1 s later, 1.7 mm after 3 s, 0.61–0.62 mm after 4 s.
-    settled = metrics.away_from_rows(with_rows, after_s=SETTLE_S) & (t > last)
-    assert settled.sum() > 400  # 12.5–25 s
+    # After a row releases the difference decays with the closed loop's time constant: 13.1 mm
+    # 1 s after the sill (8.5 s), 1.7 mm after 3 s; at least 4 s after every binding row (the
+    # floor's at 2.7–3.1 s, the sill's) and 0.25 s before: measured at most 0.61–0.62 mm.
+    settled = metrics.away_from_rows(with_rows, after_s=SETTLE_S)
+    assert (settled & (t > last)).sum() > 400  # 12.5–25 s
+    assert settled[(t > 7.2) & (t < 7.8)].all()  # between the floor and the sill too
     assert apart[settled].max() <= 1e-3
     e_rows, e_free = metrics.position_error(with_rows), metrics.position_error(without)
     assert np.abs(e_rows - e_free)[settled].max() <= 1e-3
