@@ -11,9 +11,12 @@ crash, so the caller still writes the log up to that point.
 kill it: the first one stops it at the end of the current step (:attr:`Outcome.interrupted`
 names the signal), so the caller writes the partial log and metrics, marked interrupted, and the
 command line exits with 128 + the signal number (130, 143). A second signal while the first is
-being handled raises :class:`Interrupted` at once (nothing more is written). Outside a
-simulation, :func:`terminate_as_interrupt` makes SIGTERM raise :class:`Interrupted` like Ctrl-C
-raises ``KeyboardInterrupt``, so a command cleans up and prints one line for both.
+being handled raises :class:`Interrupted` at once (nothing more is written). A scenario's
+``target_realtime_rate`` is paced here, between steps, in slices a signal ends (Drake's own
+pacing sleeps in C++, deaf to signals). Outside a simulation,
+:func:`~tiltquad_drake.core.interrupts.terminate_as_interrupt` makes SIGTERM raise
+:class:`Interrupted` like Ctrl-C raises ``KeyboardInterrupt``, so a command cleans up and prints
+one line for both.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import Context, Diagram, EventStatus
 from pydrake.systems.primitives import VectorLogSink
 
+from tiltquad_drake.core import interrupts as _interrupts
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.simulator_settings import SimulatorSettings
 from tiltquad_drake.core.vehicle import Progress
@@ -40,42 +44,14 @@ PROGRESS_EVERY_S = 0.25
 #: Exceptions of a simulation step that end the run with a ``failure`` (not a crash).
 SIMULATION_ERRORS = (RuntimeError, ValueError, ArithmeticError)
 #: The signals that stop a simulation cleanly at the next step.
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-
-class Interrupted(KeyboardInterrupt):
-    """SIGINT or SIGTERM outside a simulation step (or a second one): ``signum`` says which."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = int(signum)
-
-    @property
-    def exit_code(self) -> int:
-        """The shell's convention: 128 + the signal number (130 SIGINT, 143 SIGTERM)."""
-        return 128 + self.signum
-
-
-def _raise_interrupted(signum: int, frame: object) -> None:
-    raise Interrupted(signum)
-
-
-def interrupt_exit_code(exc: BaseException) -> int:
-    """130 for Ctrl-C, 143 for SIGTERM: the exit code of a command stopped by ``exc``."""
-    return exc.exit_code if isinstance(exc, Interrupted) else 128 + int(signal.SIGINT)
-
-
-@contextlib.contextmanager
-def terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM raises :class:`Interrupted` (in the main thread) while the block runs."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, _raise_interrupted)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+STOP_SIGNALS = _interrupts.STOP_SIGNALS
+#: Longest uninterrupted sleep (s) of the real-time pacing: how late a signal may be noticed.
+PACING_SLICE_S = 0.05
+# The stop-on-signal names, importable from here as well as from core.interrupts.
+Interrupted = _interrupts.Interrupted
+interrupt_exit_code = _interrupts.interrupt_exit_code
+terminate_as_interrupt = _interrupts.terminate_as_interrupt
+_raise_interrupted = _interrupts._raise_interrupted
 
 
 @contextlib.contextmanager
@@ -136,6 +112,28 @@ def _collect_before_freeze() -> None:
     _simulations[0] += 1
 
 
+class _Pacing:
+    """Real-time pacing: simulated time t is reached no sooner than t / rate wall seconds after
+    the first step (what Drake's ``target_realtime_rate`` does), waiting in slices of at most
+    :data:`PACING_SLICE_S` so that a signal is noticed within one slice."""
+
+    def __init__(self, rate: float) -> None:
+        self.rate = float(rate)
+        self._origin: tuple[float, float] | None = None  # (simulated, wall) at the first step
+
+    def wait(self, t: float, received: list[int]) -> bool:
+        """Sleep until ``t`` is due; return True if a signal arrived (``received``)."""
+        now = time.perf_counter()
+        if self._origin is None:
+            self._origin = (t, now)
+            return bool(received)
+        due = self._origin[1] + (t - self._origin[0]) / self.rate
+        while now < due and not received:
+            time.sleep(min(PACING_SLICE_S, due - now))
+            now = time.perf_counter()
+        return bool(received)
+
+
 def make_simulator(diagram: Diagram, settings: SimulatorSettings) -> Simulator:
     """A ``Simulator`` of ``diagram`` with ``settings`` applied."""
     simulator = Simulator(diagram)
@@ -160,6 +158,11 @@ def simulate(
     if not duration_s > 0:
         raise ConfigError(f"duration must be > 0 s, got {duration_s}")
     simulator = make_simulator(diagram, settings)
+    # Drake paces a target real-time rate by sleeping in C++ between steps, where no Python
+    # signal handler runs: at a rate of 1e-6 one step sleeps for minutes and Ctrl-C waits for
+    # it. The run is paced here instead, in slices a signal can end (the steps are the same).
+    pace = _Pacing(settings.target_realtime_rate)
+    simulator.set_target_realtime_rate(0.0)
     root = simulator.get_mutable_context()
     if initialize is not None:
         initialize(root)
@@ -171,6 +174,8 @@ def simulate(
         if received:
             return EventStatus.ReachedTermination(diagram, "interrupted")
         t = context.get_time()
+        if pace.rate and pace.wait(t, received):
+            return EventStatus.ReachedTermination(diagram, "interrupted")
         if progress is not None and t >= next_report[0]:
             progress(t)
             next_report[0] = t + PROGRESS_EVERY_S
