@@ -8,4 +8,5 @@ Re-running the same command skips the runs already stored (an interrupted campai
 
 from tiltquad_drake.core.cli import run_command
 
-raise SystemExit(run_command("campaign", prog="campaign.py"))
+if __name__ == "__main__":  # not when Dask's spawned workers re-import this file
+    raise SystemExit(run_command("campaign", prog="campaign.py"))

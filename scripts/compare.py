@@ -5,4 +5,5 @@ python scripts/compare.py [--solver rti] [--out out/compare] [--duration S]
 
 from tiltquad_drake.core.cli import run_command
 
-raise SystemExit(run_command("compare", prog="compare.py"))
+if __name__ == "__main__":  # not when Dask's spawned workers re-import this file
+    raise SystemExit(run_command("compare", prog="compare.py"))

@@ -7,4 +7,5 @@
 
 from tiltquad_drake.core.cli import run_command
 
-raise SystemExit(run_command("compare-illumination", prog="compare_illumination.py"))
+if __name__ == "__main__":  # not when Dask's spawned workers re-import this file
+    raise SystemExit(run_command("compare-illumination", prog="compare_illumination.py"))

@@ -7,4 +7,5 @@ python scripts/replay.py out/tilt_nominal/log.npz --html out/tilt_nominal/replay
 
 from tiltquad_drake.core.cli import run_command
 
-raise SystemExit(run_command("replay", prog="replay.py"))
+if __name__ == "__main__":  # not when Dask's spawned workers re-import this file
+    raise SystemExit(run_command("replay", prog="replay.py"))

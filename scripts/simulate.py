@@ -6,4 +6,5 @@ python scripts/simulate.py diagrams/tilt_wind.yaml --solver rti --out out/wind
 
 from tiltquad_drake.core.cli import run_command
 
-raise SystemExit(run_command("simulate", prog="simulate.py"))
+if __name__ == "__main__":  # not when Dask's spawned workers re-import this file
+    raise SystemExit(run_command("simulate", prog="simulate.py"))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import re
 import subprocess
 import sys
@@ -23,10 +24,15 @@ SCRIPTS = {"simulate.py": "simulate", "replay.py": "replay", "campaign.py": "cam
 def test_every_script_wraps_one_subcommand() -> None:
     assert set(SCRIPTS.values()) == set(commands())
     for script, command in SCRIPTS.items():
-        lines = [ln for ln in (REPO / "scripts" / script).read_text().splitlines()
-                 if ln.strip() and not ln.startswith((" ", '"""')) and '"""' not in ln]  # fmt: skip
-        code = [ln for ln in lines if not ln.startswith(("python", "Re-running", "`tiltquad"))]
-        assert len(code) == 2 and f'run_command("{command}"' in code[1], script
+        tree = ast.parse((REPO / "scripts" / script).read_text())
+        _, imported, guarded = tree.body  # the docstring, the import, the guarded call
+        assert ast.get_docstring(tree), script
+        assert ast.unparse(imported) == "from tiltquad_drake.core.cli import run_command", script
+        # The guard: Dask's worker processes re-import the script (tests/core/test_scripts.py).
+        assert isinstance(guarded, ast.If) and not guarded.orelse, script
+        assert ast.unparse(guarded.test) == "__name__ == '__main__'", script
+        call = f"raise SystemExit(run_command('{command}', prog='{script}'))"
+        assert [ast.unparse(s) for s in guarded.body] == [call], script
 
 
 @pytest.mark.parametrize("script", sorted(SCRIPTS))
