@@ -133,8 +133,8 @@ def summarize(rows: list[dict[str, Any]], kind: str) -> dict[str, Any]:
             "max_of_run_p95": _stat(ok, "solve_time_p95_ms", np.max),
             "max": _stat(ok, "solve_time_max_ms", np.max),
         },
-        "solver_failures_total": int(sum(r["solver_failures"] or 0 for r in ok)),
-        "runs_with_solver_failures": sum(bool(r["solver_failures"]) for r in ok),
+        "solver_failures_total": int(sum(_count(r["solver_failures"]) for r in ok)),
+        "runs_with_solver_failures": sum(_count(r["solver_failures"]) > 0 for r in ok),
         **contract.campaign_summary(ok),
         "failures_by_cause": dict(causes.most_common()),
         "failure_examples": examples,
@@ -148,7 +148,7 @@ def write_summary(summary: dict[str, Any], path: str | Path) -> None:
 
 def describe(values: list[Any]) -> dict[str, Any]:
     """n, min, p5, median, mean, p95, max of the finite values (None entries skipped)."""
-    x = np.asarray([v for v in values if v is not None and math.isfinite(v)], float)
+    x = np.asarray([v for v in values if _is_number(v) and math.isfinite(v)], float)
     if x.size == 0:
         return {"n": 0}
     q = np.percentile(x, [5, 50, 95])
@@ -157,8 +157,18 @@ def describe(values: list[Any]) -> dict[str, Any]:
 
 
 def _stat(rows: list[dict[str, Any]], column: str, fn: Any) -> float | None:
-    x = [r[column] for r in rows if r[column] is not None]
+    x = [r[column] for r in rows if _is_number(r[column])]
     return float(fn(x)) if x else None
+
+
+def _count(value: Any) -> int:
+    return int(value) if _is_number(value) and math.isfinite(value) else 0
+
+
+def _is_number(value: Any) -> bool:
+    """A stored value the summary can compute with (a hand-edited metrics.json may hold any
+    JSON value)."""
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def _wilson(k: int, n: int, z: float = 1.96) -> list[float] | None:

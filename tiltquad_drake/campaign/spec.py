@@ -37,8 +37,8 @@ import yaml
 from tiltquad_drake.campaign.variations import Choice, all_axes, build_axis, content_key
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.limits import MAX_CAMPAIGN_RUNS, require_duration
-from tiltquad_drake.core.scenario import parse_yaml, read_text
-from tiltquad_drake.core.validation import require_plain_name
+from tiltquad_drake.core.scenario import key_text, parse_yaml, read_text
+from tiltquad_drake.core.validation import plain_number, require_plain_name
 from tiltquad_drake.vehicles import Scenario, parse_scenario
 
 TOP_KEYS = ("campaign", "description", "scenario", "duration_s", "set", "groups")
@@ -121,7 +121,9 @@ def parse_campaign(
             raise ConfigError(f"{source}: missing required field '{key}'")
     name = raw["campaign"]
     if not isinstance(name, str) or not name.strip():
-        raise ConfigError(f"{source}: 'campaign' must be a non-empty name, got {name!r}")
+        raise ConfigError(
+            f"{source}: 'campaign' must be a non-empty name, got {plain_number(name)}"
+        )
     try:
         require_plain_name("'campaign'", name.strip())
     except ConfigError as exc:
@@ -144,7 +146,7 @@ def parse_campaign(
     if not isinstance(groups, list) or not groups:
         raise ConfigError(f"{source}: 'groups' must be a non-empty list of variation groups")
     if limit is not None and (not isinstance(limit, int) or limit < 1):
-        raise ConfigError(f"limit must be an integer >= 1, got {limit!r}")
+        raise ConfigError(f"limit must be an integer >= 1, got {plain_number(limit)}")
     runs: list[RunSpec] = []
     names: set[str] = set()
     for i, group in enumerate(groups):
@@ -181,9 +183,11 @@ def _expand_group(
     _check_keys(group, group_keys, f"{where}.", source)
     name = group.get("name")
     if not isinstance(name, str) or not name.strip():
-        raise ConfigError(f"{source}: '{where}.name' is required, a non-empty string, got {name!r}")
+        raise ConfigError(
+            f"{source}: '{where}.name' is required, a non-empty string, got {plain_number(name)}"
+        )
     if name in names:
-        raise ConfigError(f"{source}: '{where}.name' {name!r} is used by another group")
+        raise ConfigError(f"{source}: '{where}.name' {plain_number(name)} is used by another group")
     names.add(name)
     fixed = {**common, **_overrides(group.get("set", {}), f"{where}.set", source)}
     axes: list[list[Choice]] = []
@@ -236,7 +240,7 @@ def _overrides(value: Any, where: str, source: str) -> dict[str, Any]:
         raise ConfigError(f"{source}: '{where}' must be a mapping of dotted field path -> value")
     for path in value:
         if not isinstance(path, str) or not all(path.split(".")):
-            raise ConfigError(f"{source}: '{where}' has a bad field path {path!r}")
+            raise ConfigError(f"{source}: '{where}' has a bad field path {plain_number(path)}")
     return dict(value)
 
 
@@ -261,11 +265,13 @@ def _check_keys(raw: dict[str, Any], allowed: tuple[str, ...], prefix: str, sour
     for key in raw:
         if key not in allowed:
             raise ConfigError(
-                f"{source}: unknown key '{prefix}{key}'; allowed here: {list(allowed)}"
+                f"{source}: unknown key '{prefix}{key_text(key)}'; allowed here: {list(allowed)}"
             )
 
 
 def _require_positive_number(value: Any, where: str, source: str) -> None:
     number = isinstance(value, int | float) and not isinstance(value, bool)
     if not number or not math.isfinite(value) or value <= 0:
-        raise ConfigError(f"{source}: '{where}' must be a finite number > 0 (s), got {value!r}")
+        raise ConfigError(
+            f"{source}: '{where}' must be a finite number > 0 (s), got {plain_number(value)}"
+        )

@@ -31,6 +31,21 @@ _SUMMARY_FIELDS = (
     "key", "kind", "seed", "group", "index", "status", "error", "error_type", "traceback",
     "worker", "run_wall_time_s", "warnings", "log_summary",
 )  # fmt: skip
+#: The JSON types of the summary fields the table reads (None allowed for each).
+_SUMMARY_TYPES = {
+    "key": (str, type(None)), "seed": (int, type(None)), "error": (str, type(None)),
+    "error_type": (str, type(None)), "worker": (str, type(None)),
+    "log_summary": (dict, type(None)), "warnings": (list, type(None)),
+}  # fmt: skip
+#: The JSON types of the ``execution.json`` fields the report reads.
+_EXECUTION_TYPES = {
+    "executed": int, "skipped": int, "workers": int, "scheduler": str,
+    "wall_time_s": int | float, "runs_per_minute": int | float | None,
+    "concurrency": int | float | None,
+}  # fmt: skip
+#: Largest stored JSON file read (bytes): a run's metrics.json is a few kB, campaign.json ~1 kB
+#: per run (MAX_CAMPAIGN_RUNS of them).
+MAX_STORED_BYTES = 200_000_000
 
 
 class RunStore:
@@ -45,7 +60,7 @@ class RunStore:
 
     def stored(self, key: str, *, retry_failed: bool = False) -> bool:
         """True when the run's summary is complete (and ok, if ``retry_failed``)."""
-        summary = self._read(self.run_dir(key) / "summary.json")
+        summary = self._read_summary(key)
         if summary is None:
             return False
         return not (retry_failed and summary.get("status") != "ok")
@@ -65,7 +80,7 @@ class RunStore:
     def read(self, key: str) -> dict[str, Any] | None:
         """The stored record (summary fields plus ``metrics``), or None if not stored."""
         folder = self.run_dir(key)
-        summary = self._read(folder / "summary.json")
+        summary = self._read_summary(key)
         if summary is None:
             return None
         summary["metrics"] = self._read(folder / "metrics.json")
@@ -108,11 +123,36 @@ class RunStore:
 
     def read_execution(self) -> dict[str, Any] | None:
         """``execution.json``, or None before the first execution."""
-        return self._read(self.root / "execution.json")
+        facts = self._read(self.root / "execution.json")
+        if facts is None or any(
+            not isinstance(facts.get(k), t) for k, t in _EXECUTION_TYPES.items()
+        ):
+            return None  # not one this package wrote: the report goes without it
+        return facts
 
     @staticmethod
     def _read(path: Path) -> dict[str, Any] | None:
+        """The JSON mapping in ``path``, or None when it is missing or not a readable mapping
+        (truncated, not JSON, larger than :data:`MAX_STORED_BYTES`, nested past Python's stack,
+        or another JSON value such as ``[1, 2, 3]``): such a run counts as not stored, and is
+        run again."""
         try:
-            return json.loads(path.read_text())
-        except (FileNotFoundError, json.JSONDecodeError):
+            with path.open("rb") as handle:
+                data = handle.read(MAX_STORED_BYTES + 1)
+            if len(data) > MAX_STORED_BYTES:
+                return None
+            value = json.loads(data)
+        except (OSError, ValueError, RecursionError):  # JSONDecodeError and bad UTF-8 too
             return None
+        return value if isinstance(value, dict) else None
+
+    def _read_summary(self, key: str) -> dict[str, Any] | None:
+        """A run's ``summary.json`` if it is one: a mapping whose fields have the types
+        :meth:`write` gives them (else None, so the run counts as not stored)."""
+        summary = self._read(self.run_dir(key) / "summary.json")
+        if summary is None or summary.get("status") not in ("ok", "failed"):
+            return None
+        for field, types in _SUMMARY_TYPES.items():
+            if not isinstance(summary.get(field), types):
+                return None
+        return summary

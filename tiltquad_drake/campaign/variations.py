@@ -35,6 +35,8 @@ from typing import Any
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.limits import MAX_CAMPAIGN_RUNS
+from tiltquad_drake.core.scenario import key_text
+from tiltquad_drake.core.validation import plain_number
 from tiltquad_drake.vehicles import VEHICLES, Scenario, vehicle
 
 OFFSET_AXES = ("dx_m", "dy_m", "dz_m")
@@ -97,7 +99,7 @@ def offsets(value: Any) -> list[list[float]]:
     for i, offset in enumerate(nonempty_list(value, "")):
         d = [number(v, f"[{i}][{j}]") for j, v in enumerate(nonempty_list(offset, f"[{i}]"))]
         if len(d) != 3:
-            raise ConfigError(f"[{i}] must be [dx, dy, dz] (m), got {offset!r}")
+            raise ConfigError(f"[{i}] must be [dx, dy, dz] (m), got {plain_number(offset)}")
         triples.append(d)
     return triples
 
@@ -110,7 +112,7 @@ def seeds_axis(value: Any, base: Scenario) -> list[Choice]:
     else:
         seeds = [integer(s, f"[{i}]", 0) for i, s in enumerate(nonempty_list(value, ""))]
     if len(set(seeds)) != len(seeds):
-        raise ConfigError(f"seeds must be distinct, got {list(seeds)}")
+        raise ConfigError(f"seeds must be distinct, got {plain_number(list(seeds))}")
     for s in seeds:
         if s >= 2**32:
             raise ConfigError(f"seeds must be < 2**32, got {s}")
@@ -123,7 +125,7 @@ def _values(value: Any, base: Scenario) -> list[Choice]:
     paths = list(value)
     for p in paths:
         if not isinstance(p, str) or not all(p.split(".")):
-            raise ConfigError(f"bad field path {p!r}")
+            raise ConfigError(f"bad field path {plain_number(p)}")
     lists = [nonempty_list(value[p], p) for p in paths]
     return [
         Choice(dict(zip(paths, combo, strict=True)), dict(zip(paths, combo, strict=True)))
@@ -139,10 +141,12 @@ def check_keys(
     value: Any, allowed: tuple[str, ...], required: tuple[str, ...] = (), prefix: str = ""
 ) -> None:
     if not isinstance(value, dict):
-        raise ConfigError(f"must be a mapping with keys {list(allowed)}, got {value!r}")
+        raise ConfigError(f"must be a mapping with keys {list(allowed)}, got {plain_number(value)}")
     for key in value:
         if key not in allowed:
-            raise ConfigError(f"unknown key '{prefix}{key}'; allowed here: {list(allowed)}")
+            raise ConfigError(
+                f"unknown key '{prefix}{key_text(key)}'; allowed here: {list(allowed)}"
+            )
     for key in required:
         if key not in value:
             raise ConfigError(f"missing required field '{prefix}{key}'")
@@ -152,23 +156,28 @@ def nonempty_list(item: Any, where: str) -> list:
     """``item`` checked to be a non-empty list."""
     where = where or "the value"
     if not isinstance(item, list) or not item:
-        raise ConfigError(f"{where} must be a non-empty list, got {item!r}")
+        raise ConfigError(f"{where} must be a non-empty list, got {plain_number(item)}")
     return item
 
 
 def number(value: Any, where: str, minimum: float | None = None, strict: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{where} must be a finite number, got {value!r}")
+        raise ConfigError(f"{where} must be a finite number, got {plain_number(value)}")
     if minimum is not None and (value <= minimum if strict else value < minimum):
-        raise ConfigError(f"{where} must be {'>' if strict else '>='} {minimum}, got {value!r}")
+        raise ConfigError(
+            f"{where} must be {'>' if strict else '>='} {plain_number(minimum)}, got "
+            f"{plain_number(value)}"
+        )
     return float(value)
 
 
 def integer(value: Any, where: str, minimum: int, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ConfigError(f"{where} must be an integer >= {minimum}, got {value!r}")
+        raise ConfigError(f"{where} must be an integer >= {minimum}, got {plain_number(value)}")
     if maximum is not None and value > maximum:
-        raise ConfigError(f"{where} must be an integer in [{minimum}, {maximum}], got {value}")
+        raise ConfigError(
+            f"{where} must be an integer in [{minimum}, {maximum}], got {plain_number(value)}"
+        )
     return value
 
 

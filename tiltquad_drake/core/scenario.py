@@ -19,9 +19,22 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.validation import plain_number
 
 #: Largest input file read (bytes): scenario and campaign files are a few kB.
 MAX_INPUT_BYTES = 1_000_000
+#: Deepest nesting of mappings and lists in a YAML input. The deepest shipped file nests 7
+#: levels (a campaign group's list of waypoint lists); PyYAML composes a document recursively,
+#: so 50 000 levels would exhaust Python's stack.
+MAX_YAML_DEPTH = 32
+#: Most values (scalars, lists and mappings) a YAML input may stand for, each alias counted as
+#: the whole value it names. A value takes at least two bytes, so no file of MAX_INPUT_BYTES
+#: without aliases has more: the bound refuses only documents whose aliases expand them (a
+#: 514-byte "alias bomb" stands for 10¹⁰ values, which every later walk would visit).
+MAX_YAML_VALUES = 1_000_000
+#: Longest integer (digits) a YAML input may write: no field takes more than 10 (a seed is below
+#: 2**32), and Python refuses to convert more than 4300.
+MAX_INTEGER_DIGITS = 100
 
 
 def read_text(path: str | os.PathLike[str], what: str = "scenario file") -> str:
@@ -57,10 +70,11 @@ def read_text(path: str | os.PathLike[str], what: str = "scenario file") -> str:
 
 def parse_yaml(text: str, source: str) -> Any:
     """The YAML document in ``text``, or one :class:`ConfigError` line naming ``source``: not
-    YAML, a key given twice in one mapping (at any depth), or more than one document."""
+    YAML, a key given twice in one mapping (at any depth), more than one document, or past a
+    bound of :class:`YamlLimitError` (nesting, aliases, integer digits)."""
     try:
         return yaml_safe_load(text)
-    except DuplicateKeyError as exc:
+    except (DuplicateKeyError, YamlLimitError) as exc:
         raise ConfigError(f"{source}: {exc}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
@@ -92,10 +106,32 @@ class DuplicateKeyError(yaml.YAMLError):
     """A mapping names one key twice (YAML's last-one-wins would hide the first)."""
 
 
+class YamlLimitError(yaml.YAMLError):
+    """A document past :data:`MAX_YAML_DEPTH`, :data:`MAX_YAML_VALUES` or
+    :data:`MAX_INTEGER_DIGITS`, or one whose aliases refer to themselves."""
+
+
 class _Loader(yaml.SafeLoader):
     """SafeLoader that reads ``1e-6`` as a float, as YAML 1.2 and ``yaml_load_typed`` do
     (PyYAML's YAML 1.1 rules need a dot and a signed exponent, and give the string '1e-6'),
-    and that refuses a key given twice in one mapping, at any depth."""
+    that refuses a key given twice in one mapping, at any depth, and a document nested more
+    than :data:`MAX_YAML_DEPTH` levels (checked as it is composed, before the recursion)."""
+
+    _depth = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node:
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                line = self.peek_event().start_mark.line + 1
+                raise YamlLimitError(
+                    f"line {line}: lists and mappings nested more than {MAX_YAML_DEPTH} levels "
+                    f"deep (at most {MAX_YAML_DEPTH}, MAX_YAML_DEPTH in "
+                    "tiltquad_drake/core/scenario.py; no field needs more than 7)"
+                )
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
         seen: dict[Any, int] = {}
@@ -151,16 +187,77 @@ def _mapping_path(loader: "_Loader", target: yaml.Node) -> str:
 
 
 def yaml_safe_load(text: str) -> Any:
-    """``yaml.safe_load`` with the float rule of :class:`_Loader` (for scenario-like files)."""
+    """``yaml.safe_load`` with the rules of :class:`_Loader` (for scenario-like files), and the
+    composed document checked by :func:`check_expansion` before any value is constructed."""
     loader = _Loader(text)
     try:
         root = loader.get_single_node()
         if root is None:
             return None
+        check_expansion(root)
         loader._root_node = root
         return loader.construct_document(root)
     finally:
         loader.dispose()
+
+
+_INT_TAG = "tag:yaml.org,2002:int"
+
+
+def check_expansion(root: yaml.Node) -> int:
+    """The number of values the composed document ``root`` stands for, aliases expanded; raise
+    :class:`YamlLimitError` naming the field past :data:`MAX_YAML_VALUES`, an integer of more
+    than :data:`MAX_INTEGER_DIGITS` digits, or an alias inside the value it names. Each node is
+    visited once (an aliased one is counted, not walked again), so the check is linear in the
+    file's size."""
+    sizes: dict[int, int] = {}
+    walking: set[int] = set()
+
+    def size(node: yaml.Node, path: str) -> int:
+        key = id(node)
+        if key in sizes:
+            return sizes[key]
+        where = f"'{path}'" if path else "the document"
+        if key in walking:
+            raise YamlLimitError(
+                f"{where} holds an alias of a list or mapping that contains it: a recursive "
+                "value is no field's value"
+            )
+        if isinstance(node, yaml.ScalarNode):
+            total = 1
+            digits = node.value.lstrip("+-").replace("_", "")
+            if node.tag == _INT_TAG and len(digits) > MAX_INTEGER_DIGITS:
+                raise YamlLimitError(
+                    f"{where} is an integer of {len(digits)} digits (at most "
+                    f"{MAX_INTEGER_DIGITS}, MAX_INTEGER_DIGITS in tiltquad_drake/core/scenario.py; "
+                    "no field takes more than 10)"
+                )
+        else:
+            walking.add(key)
+            total = 1
+            if isinstance(node, yaml.MappingNode):
+                for key_node, value_node in node.value:
+                    name = key_node.value if isinstance(key_node, yaml.ScalarNode) else "?"
+                    inner = f"{path}.{name}" if path else str(name)
+                    total += size(key_node, inner) + size(value_node, inner)
+                    if total > MAX_YAML_VALUES:
+                        break
+            else:
+                for i, item in enumerate(node.value):
+                    total += size(item, f"{path}[{i}]")
+                    if total > MAX_YAML_VALUES:
+                        break
+            walking.discard(key)
+        if total > MAX_YAML_VALUES:
+            raise YamlLimitError(
+                f"{where} stands for more than {MAX_YAML_VALUES} values once its aliases (*name) "
+                f"are expanded (at most {MAX_YAML_VALUES}, MAX_YAML_VALUES in "
+                "tiltquad_drake/core/scenario.py; a scenario has a few hundred)"
+            )
+        sizes[key] = total
+        return total
+
+    return size(root, "")
 
 
 def _check_against_schema(raw: Any, schema: type, prefix: str, source: str) -> None:
@@ -168,10 +265,15 @@ def _check_against_schema(raw: Any, schema: type, prefix: str, source: str) -> N
     hints = typing.get_type_hints(schema)
     names = [f.name for f in dataclasses.fields(schema)]
     for key, value in raw.items():
-        where = f"{prefix}{key}"
+        where = f"{prefix}{key_text(key)}"
         if key not in hints:
             raise ConfigError(f"{source}: unknown key '{where}'; allowed here: {names}")
         _check_value(value, hints[key], where, source)
+
+
+def key_text(key: Any) -> str:
+    """A mapping key as a message names it: itself if a short string, else quoted and cut."""
+    return key if isinstance(key, str) and len(key) <= 64 else plain_number(key)[:64]
 
 
 def _check_value(value: Any, hint: Any, where: str, source: str) -> None:
@@ -190,7 +292,7 @@ def _check_value(value: Any, hint: Any, where: str, source: str) -> None:
         return
     if origin is list:
         if not isinstance(value, list):
-            raise ConfigError(f"{source}: '{where}' must be a list, got {value!r}")
+            raise ConfigError(f"{source}: '{where}' must be a list, got {plain_number(value)}")
         for i, item in enumerate(value):
             _check_value(item, args[0], f"{where}[{i}]", source)
         return
@@ -201,7 +303,7 @@ def _check_value(value: Any, hint: Any, where: str, source: str) -> None:
     if bad_bool or not isinstance(value, expected):
         raise ConfigError(
             f"{source}: '{where}' must be of type {hint.__name__}, got {type(value).__name__} "
-            f"{value!r}"
+            f"{plain_number(value)}"
         )
 
 

@@ -3,7 +3,8 @@
 Each raises :class:`~tiltquad_drake.core.errors.ConfigError` with the field name and the allowed
 range, so a bad value is reported where it enters rather than as a NaN deep inside a simulation.
 Values are shown as the user wrote them (:func:`plain_number`: ``0.5``, ``[1.0, 2.0]``, never
-``np.float64(0.5)``).
+``np.float64(0.5)``), and never longer than :data:`MAX_QUOTED_CHARS`: a message quotes a value
+the user gave, which may be a 900 kB string or a list that aliases expand to 10¹⁰ entries.
 """
 
 from __future__ import annotations
@@ -17,18 +18,56 @@ import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
 
+#: Longest text of one value in a message (characters); a longer one is cut with "…".
+MAX_QUOTED_CHARS = 160
+#: Most entries of a list or mapping a message shows (then "… (N entries)"), and the deepest
+#: nesting it shows (then "[…]"): the work of quoting a value is bounded, whatever its size.
+MAX_QUOTED_ENTRIES = 16
+MAX_QUOTED_DEPTH = 3
+
 
 def plain_number(value: Any, digits: int | None = None) -> str:
     """``value`` as a user reads it: NumPy scalars and arrays as plain numbers and lists;
-    ``digits`` significant digits for computed values (eigenvalues), else the shortest repr."""
+    ``digits`` significant digits for computed values (eigenvalues), else the shortest repr.
+    At most :data:`MAX_QUOTED_CHARS` characters (long lists, mappings and strings are cut)."""
+    text = _plain(value, digits, 0)
+    return text if len(text) <= MAX_QUOTED_CHARS else text[: MAX_QUOTED_CHARS - 1] + "…"
+
+
+def _plain(value: Any, digits: int | None, depth: int) -> str:
     if isinstance(value, np.ndarray):
+        if value.size > MAX_QUOTED_ENTRIES**MAX_QUOTED_DEPTH:
+            return f"<array of shape {value.shape}>"
         value = value.tolist()
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(plain_number(v, digits) for v in value) + "]"
+    if isinstance(value, list | tuple | dict):
+        if depth >= MAX_QUOTED_DEPTH:
+            return "[…]" if not isinstance(value, dict) else "{…}"
+        entries = iter(value.items()) if isinstance(value, dict) else iter(value)
+        shown: list[str] = []
+        room = MAX_QUOTED_CHARS - 24  # what the entries may take, "… (N entries)" aside
+        for entry in entries:
+            if len(shown) == MAX_QUOTED_ENTRIES:
+                break
+            if isinstance(value, dict):
+                key, item = entry
+                text = f"{_plain(key, digits, depth + 1)}: {_plain(item, digits, depth + 1)}"
+            else:
+                text = _plain(entry, digits, depth + 1)
+            if shown and len(text) + 2 > room:
+                break
+            shown.append(text)
+            room -= len(text) + 2
+        if len(shown) < len(value):
+            shown.append(f"… ({len(value)} entries)")
+        inner = ", ".join(shown)
+        return "{" + inner + "}" if isinstance(value, dict) else "[" + inner + "]"
     if isinstance(value, bool | np.bool_):
         return str(bool(value)).lower()
     if isinstance(value, int | np.integer):
-        return str(int(value))
+        value = int(value)
+        if value.bit_length() > 3 * MAX_QUOTED_CHARS:  # str() of > 4300 digits raises
+            return f"an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits"
+        return str(value)
     if isinstance(value, float | np.floating):
         x = float(value)
         if math.isnan(x):
@@ -36,6 +75,8 @@ def plain_number(value: Any, digits: int | None = None) -> str:
         if math.isinf(x):
             return "inf" if x > 0 else "-inf"
         return repr(x) if digits is None else f"{x:.{digits}g}"
+    if isinstance(value, str) and len(value) > MAX_QUOTED_CHARS // 2:
+        return repr(value[: MAX_QUOTED_CHARS // 2]) + f"… ({len(value)} characters)"
     return repr(value)
 
 
@@ -50,7 +91,7 @@ def require_plain_name(name: str, value: Any) -> str:
         raise ConfigError(
             f"{name} must be a plain file name (letters, digits, '_', '.', '+', '-'; not "
             f"starting with '.' or '-'; at most 100 characters) because it names the output "
-            f"folder, got {value!r}"
+            f"folder, got {plain_number(value)}"
         )
     return value
 
@@ -101,7 +142,7 @@ def require_in_range(name: str, value: float, low: float, high: float) -> float:
 def require_choice(name: str, value: str, choices: Sequence[str]) -> str:
     """Raise unless ``value`` is one of ``choices``."""
     if value not in choices:
-        raise ConfigError(f"{name} must be one of {list(choices)}, got {value!r}")
+        raise ConfigError(f"{name} must be one of {list(choices)}, got {plain_number(value)}")
     return value
 
 

@@ -82,6 +82,9 @@ class Vehicle(abc.ABC):
     #: ``tiltquad simulate`` flags that override a field of this vehicle's section:
     #: flag -> (dotted field path in the section, ``add_argument`` keyword arguments).
     scenario_flags: Mapping[str, tuple[str, dict[str, Any]]] = {}
+    #: Every signal a log of this vehicle may hold besides ``time`` and ``meta``: the members
+    #: :func:`~tiltquad_drake.core.log_format.load_log` reads (it refuses any other).
+    log_keys: frozenset[str] = frozenset()
     #: The ``metrics.json`` keys ``tiltquad simulate`` prints at the end of a run (the short
     #: summary; every metric is in the file), after completed, times and the controller's health.
     summary_keys: tuple[str, ...] = ("controller_healthy",)

@@ -10,12 +10,22 @@ import numpy as np
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.vehicle import Vehicle
 
+#: The signals of an illumination log: the loggers of ``illumination/diagram.py``, the
+#: reference the run adds and its ``completed`` flag (0-d).
+LOG_SIGNALS = (
+    "state", "u", "u_applied", "rotor_speed_squared", "rotor_saturated", "solver_stats",
+    "timing", "vehicle_pose", "vehicle_velocity", "illumination_target", "spot", "spot_offset",
+    "illuminance", "off_nadir_angle", "lit_ellipse", "illuminance_edge", "far_edge",
+    "reference", "completed",
+)  # fmt: skip
+
 
 class IlluminationVehicle(Vehicle):
     """The quadrotor that follows a car and lights the road ahead of it."""
 
     name = "illumination"
     rendered_diagrams = {"illumination_mpc": "illumination_constrained"}
+    log_keys = frozenset(LOG_SIGNALS)
     runner = "tiltquad_drake.illumination.run:run_illumination"
     publisher = "tiltquad_drake.illumination.scene.animation:publish_illumination_run"
     player = "tiltquad_drake.illumination.scene.replay:play_live"

@@ -27,6 +27,7 @@ from tiltquad_drake.campaign.variations import (
     seeds_axis,
 )
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.validation import plain_number
 from tiltquad_drake.core.vehicle import CampaignColumns
 from tiltquad_drake.tilt.control.config import SOLVERS
 from tiltquad_drake.tilt.systems.sensor_noise import SensorNoiseConfig
@@ -140,12 +141,17 @@ def _random_mismatch(value: Any, base: Scenario) -> list[Choice]:
     ranges = {}
     for f in MISMATCH_FIELDS:
         if f in value:
-            lo, hi = (
+            bounds = [
                 number(v, f"{f}[{i}]", 0.0, strict=True)
                 for i, v in enumerate(nonempty_list(value[f], f))
-            )
+            ]
+            if len(bounds) != 2:
+                raise ConfigError(f"{f} must be [low, high], got {plain_number(value[f])}")
+            lo, hi = bounds
             if not lo <= hi:
-                raise ConfigError(f"{f} must be [low, high] with low <= high, got {value[f]}")
+                raise ConfigError(
+                    f"{f} must be [low, high] with low <= high, got {plain_number(value[f])}"
+                )
             ranges[f] = (lo, hi)
     if not ranges:
         raise ConfigError(f"give a [low, high] range for at least one of {list(MISMATCH_FIELDS)}")
@@ -175,7 +181,9 @@ def _sensor_noise(value: Any, base: Scenario) -> list[Choice]:
     choices = []
     for i, level in enumerate(nonempty_list(value, "")):
         if not isinstance(level, dict):
-            raise ConfigError(f"[{i}] must be a mapping of {list(fields)}, got {level!r}")
+            raise ConfigError(
+                f"[{i}] must be a mapping of {list(fields)}, got {plain_number(level)}"
+            )
         check_keys(level, fields, prefix=f"[{i}].")
         sigmas = {k: number(v, f"[{i}].{k}", 0.0) for k, v in level.items()}
         overrides = {f"tilt.sensor_noise.{k}": v for k, v in sigmas.items()}
@@ -187,7 +195,7 @@ def _solver(value: Any, base: Scenario) -> list[Choice]:
     names = nonempty_list(value, "")
     for i, name in enumerate(names):
         if name not in SOLVERS:
-            raise ConfigError(f"[{i}] must be one of {list(SOLVERS)}, got {name!r}")
+            raise ConfigError(f"[{i}] must be one of {list(SOLVERS)}, got {plain_number(name)}")
     return [Choice({"tilt.nmpc.solver": n}, {"solver": n}) for n in names]
 
 

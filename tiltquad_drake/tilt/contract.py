@@ -61,6 +61,7 @@ class TiltVehicle(Vehicle):
         "tilt_nmpc": "tilt_nominal",
         "tilt_ekf": "tilt_ekf",
     }
+    log_keys = frozenset({*LOG_SIGNALS, *OPTIONAL_LOG_SIGNALS, *OBSTACLE_LOG_SIGNALS})
     runner = "tiltquad_drake.tilt.run:run_tilt"
     publisher = "tiltquad_drake.tilt.scene.animation:publish_run"
     player = "tiltquad_drake.tilt.scene.replay:play_live"

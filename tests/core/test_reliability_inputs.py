@@ -1,0 +1,381 @@
+"""Reliability of inputs: one section per class; each test's name starts with its class.
+
+- **Class 3, no input file hangs, exhausts memory or crashes the loader**: YAML alias bombs,
+  deep nesting, recursive aliases and huge integers; long values quoted in messages; ``.npz``
+  logs whose headers or members claim more than a log holds, text and pickled files given as
+  logs; a campaign's stored JSON replaced by another value.
+- **Class 4, values that cannot work are refused before anything runs**: the LQR terminal
+  weight's Riccati equation, one duration rule for every command, the IMU rate and the
+  integrator step, a campaign's start offsets against the room, the campaign size, and the
+  estimator's health (``estimator_healthy``) next to the controller's.
+- **Class 5, the scheduler address is only a network peer**: servers on 127.0.0.1 that speak
+  first (an SSH banner, junk), stay silent or are closed; ``tls://``; a connect that times out.
+- **Class 6, messages**: plain numbers, the user's field names, a prefix only before a field,
+  names with a trailing newline, ``--quiet`` and repeated ``--scenarios``.
+
+The promise tested throughout: bad input gives one clear line naming the field and the allowed
+range, exit code 2, and nothing written.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tiltquad_drake.campaign import parse_campaign, run_campaign, write_outputs
+from tiltquad_drake.core import log_format
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.log_format import load_log, pack_meta
+from tiltquad_drake.core.scenario import MAX_YAML_VALUES, parse_yaml
+from tiltquad_drake.core.validation import MAX_QUOTED_CHARS, plain_number
+from tiltquad_drake.tilt.contract import LOG_SIGNALS as TILT_SIGNALS
+from tiltquad_drake.vehicles import parse_scenario
+
+REPO = Path(__file__).resolve().parents[2]
+DIAGRAMS = REPO / "diagrams"
+TILTQUAD = str(Path(sys.executable).with_name("tiltquad"))
+QUICK = ["--no-figures", "--no-replay", "--quiet"]
+T = "name: t\ntilt:\n"
+#: The longest error line a bad input may give (characters): one readable line.
+LONGEST_LINE = 600
+
+
+def tiltquad(*args: str, timeout: float = 120, **kwargs) -> subprocess.CompletedProcess:
+    """``tiltquad ARGS`` in a subprocess (bounded in time), text output captured."""
+    return subprocess.run(
+        [TILTQUAD, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO, **kwargs
+    )
+
+
+def one_line(done: subprocess.CompletedProcess, code: int = 2) -> str:
+    """The single stderr line of a command that exited with ``code`` (no traceback)."""
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == code, done.stderr[-2000:]
+    assert len(lines) == 1 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    assert len(lines[0]) < LONGEST_LINE, lines[0][:LONGEST_LINE]
+    return lines[0]
+
+
+def short_error(info: pytest.ExceptionInfo) -> str:
+    """The message of a raised ConfigError, asserted to be one short line."""
+    message = str(info.value)
+    assert "\n" not in message and len(message) < LONGEST_LINE, message[:LONGEST_LINE]
+    return message
+
+
+# ---------------------------------------------------------------------------------------------
+# Class 3: no input file hangs, exhausts memory or crashes the loader
+# ---------------------------------------------------------------------------------------------
+
+
+def alias_bomb(levels: int = 10) -> str:
+    """YAML anchors ``&a0 .. &a{levels-1}``, each a list of ten aliases of the one before:
+    the last stands for 10**levels leaves in a few hundred bytes."""
+    lines = ["  - &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    for i in range(1, levels):
+        lines.append(f"  - &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]")
+    return "\n".join(lines)
+
+
+def bomb_in(where: str) -> str:
+    """A file whose ``where`` field is the last alias of :func:`alias_bomb` (its anchors are
+    defined in a first document-level list ``defs``, which is itself an unknown key)."""
+    body = {
+        "random_seed": "name: t\nrandom_seed: *a9\ntilt: {}\n",
+        "waypoints": "name: t\ntilt: {planner: {waypoints_m: *a9}}\n",
+        "campaign": "campaign: *a9\nscenario: tilt_open_loop.yaml\ngroups: [{name: g, "
+        "seeds: [0]}]\n",
+        "group name": "campaign: c\nscenario: tilt_open_loop.yaml\ngroups: [{name: *a9, "
+        "seeds: [0]}]\n",
+        "values": "campaign: c\nscenario: tilt_open_loop.yaml\ngroups: [{name: g, values: "
+        "{tilt.wind.sigma_n: *a9}}]\n",
+        "seeds": "campaign: c\nscenario: tilt_open_loop.yaml\ngroups: [{name: g, seeds: *a9}]\n",
+    }[where]
+    return "defs:\n" + alias_bomb() + "\n" + body
+
+
+@pytest.mark.parametrize(
+    "where", ["random_seed", "waypoints", "campaign", "group name", "values", "seeds"]
+)
+def test_class3_alias_bombs_are_refused_before_any_value_is_built(where):
+    """Class 3: a ~600-byte YAML alias bomb (10¹⁰ leaves) in a scenario field or a campaign's
+    name, group name, values or seeds is one short ConfigError, found by counting each node
+    once, never by expanding (or quoting) the value."""
+    text = bomb_in(where)
+    assert len(text) < 700
+    with pytest.raises(ConfigError) as info:
+        if where in ("random_seed", "waypoints"):
+            parse_scenario(text, source="bomb.yaml")
+        else:
+            parse_campaign(text, source="bomb.yaml", base_dir=DIAGRAMS)
+    message = short_error(info)
+    assert message.startswith("bomb.yaml: ") and f"more than {MAX_YAML_VALUES} values" in message
+    assert "alias" in message
+
+
+def test_class3_the_count_is_exact_and_a_shared_value_counts_each_use():
+    """Class 3: a document just under the bound loads; aliases count as often as they are
+    used (10⁵ leaves in 10 uses of one list pass, 10⁶ + 1 values do not)."""
+    ten_thousand = "&a [" + ", ".join(["1"] * 10_000) + "]"
+    fine = parse_yaml("x: " + ten_thousand + "\ny: [" + ", ".join(["*a"] * 9) + "]\n", "f")
+    assert len(fine["y"]) == 9 and fine["y"][0] is fine["x"]
+    with pytest.raises(ConfigError, match=r"'y' stands for more than 1000000 values"):
+        parse_yaml("x: " + ten_thousand + "\ny: [" + ", ".join(["*a"] * 100) + "]\n", "f")
+
+
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ("name: t\nx: " + "[" * 50_000 + "]" * 50_000 + "\n", r"nested more than 32 levels"),
+        ("name: t\nx: " + "{a: " * 5_000 + "1" + "}" * 5_000 + "\n", r"nested more than 32"),
+        ("name: t\nx:\n" + "".join("  " * i + "- \n" for i in range(1, 200)), r"nested more"),
+        ("name: t\nrandom_seed: " + "7" * 5000 + "\ntilt: {}\n",
+         r"'random_seed' is an integer of 5000 digits \(at most 100"),
+        (T + "  nmpc: {horizon: -" + "9" * 4301 + "}\n",
+         r"'tilt\.nmpc\.horizon' is an integer of 4301 digits"),
+        ("name: t\nx: &a [1, *a]\n", r"'x\[1\]' holds an alias of a list or mapping that "
+         r"contains it"),
+    ],
+    ids=["flow lists 50 000 deep", "mappings 5000 deep", "block lists 200 deep",
+         "5000-digit seed", "4301-digit horizon", "recursive alias"],
+)  # fmt: skip
+def test_class3_deep_nesting_huge_integers_and_recursion_are_one_line(text, pattern):
+    """Class 3: nesting that would exhaust Python's stack (RecursionError), an integer past
+    Python's 4300-digit conversion limit (ValueError) and an alias inside its own value are
+    each one ConfigError naming the line or field and the bound."""
+    with pytest.raises(ConfigError, match=pattern) as info:
+        parse_scenario(text, source="bad.yaml")
+    assert short_error(info).startswith("bad.yaml: ")
+
+
+def test_class3_campaign_integers_and_nesting_too(tmp_path):
+    """Class 3: the same bounds hold for campaign files (a 5000-digit seed count, a deep
+    ``set``), through the command line: one line, exit 2, nothing written."""
+    head = f"campaign: c\nscenario: {DIAGRAMS}/tilt_open_loop.yaml\n"
+    cases = {
+        "count": head + "groups:\n  - name: g\n    seeds: {count: " + "1" * 5000 + "}\n",
+        "deep": head + "set: " + "[" * 3000 + "]" * 3000 + "\ngroups: []\n",
+        "bomb": bomb_in("seeds").replace("tilt_open_loop.yaml", f"{DIAGRAMS}/tilt_open_loop.yaml"),
+    }
+    for name, text in cases.items():
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(text)
+        line = one_line(tiltquad("campaign", str(path), "--out", str(tmp_path / "out")))
+        assert line.startswith(f"tiltquad campaign: error: {path}: ")
+    assert not (tmp_path / "out").exists()
+
+
+def test_class3_simulate_refuses_a_bomb_with_one_line(tmp_path):
+    """Class 3: ``tiltquad simulate`` of the alias bomb: one line, exit 2, nothing written."""
+    path = tmp_path / "bomb.yaml"
+    path.write_text(bomb_in("random_seed"))
+    line = one_line(tiltquad("simulate", str(path), "--out", str(tmp_path / "out"), *QUICK))
+    assert "'defs[5]' stands for more than 1000000 values" in line
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "value, wants",
+    [
+        ("x" * 900_000, "… (900000 characters)"),
+        (list(range(10**6)), "… (1000000 entries)"),
+        (10**5000, "an integer of about 5001 digits"),
+        ({f"k{i}": i for i in range(10**5)}, "… (100000 entries)"),
+        (np.zeros((1000, 1000)), "<array of shape (1000, 1000)>"),
+        ([[[[[1.0]]]]], "[[[[…]]]]"),
+    ],
+    ids=["900 kB string", "million-entry list", "5000-digit integer", "big mapping",
+         "big array", "deep list"],
+)  # fmt: skip
+def test_class3_a_quoted_value_is_bounded(value, wants):
+    """Class 3: any value a message quotes is at most MAX_QUOTED_CHARS characters, whatever its
+    size (a string, a list, an integer past str()'s limit, a mapping, an array, nesting)."""
+    text = plain_number(value)
+    assert len(text) <= MAX_QUOTED_CHARS and wants in text
+
+
+def test_class3_long_values_in_scenario_messages_are_cut():
+    """Class 3: a 900 kB solver name or key, and a 10⁵-entry weight list, give short lines."""
+    cases = [
+        (T + "  nmpc: {solver: '" + "x" * 900_000 + "'}\n", r"solver must be one of .*characters"),
+        (T + "  nmpc:\n    ? " + "k" * 100_000 + "\n    : 1\n", r"unknown key 'tilt\.nmpc\.'kkk"),
+        (T + "  nmpc: {input_weights: [" + ", ".join(["-1"] * 100_000) + "]}\n",
+         r"input_weights must have 6 entries"),
+    ]  # fmt: skip
+    for text, pattern in cases:
+        with pytest.raises(ConfigError, match=pattern) as info:
+            parse_scenario(text, source="long.yaml")
+        short_error(info)
+
+
+def _npy(shape: tuple, data: bytes = b"", descr: str = "<f8") -> bytes:
+    """A ``.npy`` member: a version 1.0 header declaring ``shape`` and ``descr``, then ``data``
+    (which need not match: the point of some cases)."""
+    buffer = io.BytesIO()
+    header = {"descr": descr, "fortran_order": False, "shape": shape}
+    np.lib.format.write_array_header_1_0(buffer, header)
+    return buffer.getvalue() + data
+
+
+def _meta(kind: str = "tilt") -> bytes:
+    text = np.array(json.dumps({"kind": kind, "name": "t"}))
+    return _npy((), text.tobytes(), descr=text.dtype.str)
+
+
+def _zip(path: Path, members: dict[str, bytes], compression: int = zipfile.ZIP_STORED) -> Path:
+    with zipfile.ZipFile(path, "w", compression) as archive:
+        for name, data in members.items():
+            archive.writestr(name, data)
+    return path
+
+
+def _tilt_members(n: int = 4) -> dict[str, bytes]:
+    members = {"meta.npy": _meta(), "time.npy": _npy((n,), (np.arange(n) * 0.025).tobytes())}
+    for key, width in TILT_SIGNALS.items():
+        members[f"{key}.npy"] = _npy((n, width), np.zeros((n, width)).tobytes())
+    return members
+
+
+@pytest.mark.parametrize(
+    "members, pattern",
+    [
+        ({"meta.npy": _meta(), "time.npy": _npy((10**10,), b"\0" * 80)},
+         r"'time' declares 10000000000 samples, more than a run can log \(3600001"),
+        ({**_tilt_members(), "state.npy": _npy((4, 10**9), b"\0" * 64)},
+         r"'state' holds 64 bytes of data where its header declares 32000000000"),
+        ({**_tilt_members(), "state.npy": _npy((10**9, 13), b"")},
+         r"'state' must have one row per sample of 'time' \(4\)"),
+        ({**_tilt_members(), "state.npy": _npy((4, 13), b"x" * 32, descr="|O")},
+         r"'state' must be a plain array, not of dtype object"),
+        ({**_tilt_members(), "weights.npy": _npy((4,), np.zeros(4).tobytes())},
+         r"'weights\.npy' is not a signal of a 'tilt' log"),
+        ({**_tilt_members(), "meta.npy": _npy((), b"x" * 8 * 10**6, descr="<U2000000")},
+         r"'meta' is longer than 1000000 bytes"),
+        ({**_tilt_members(), "meta.npy": _npy((), np.array("[" * 10**5).tobytes(),
+                                              descr="<U100000")},
+         r"'meta' is not valid JSON"),
+    ],
+    ids=["10^10 samples", "header lies about size", "rows do not match time", "pickled",
+         "unknown member", "huge meta", "meta nested past the stack"],
+)  # fmt: skip
+def test_class3_npz_headers_are_checked_before_reading(members, pattern, tmp_path):
+    """Class 3: a log's members are checked from their headers (dtype, shape, declared size
+    against the member's real size and the log's own ``time``) before any data is read, and
+    only the vehicle's known signals are read: each case is one ConfigError at once, where
+    np.load raised MemoryError or read the lie."""
+    path = _zip(tmp_path / "log.npz", members)
+    with pytest.raises(ConfigError, match=pattern) as info:
+        load_log(path)
+    short_error(info)
+
+
+def test_class3_a_compression_bomb_is_refused_from_its_declared_size(tmp_path, monkeypatch):
+    """Class 3: a deflated member that declares more bytes than a log may hold is refused from
+    its header, before decompressing it (np.load decompressed a 2.5 GB member of a 2.4 MB
+    file in full). The bound is lowered for the test so that the file stays small; the
+    member's data is all there (the header does not lie)."""
+    monkeypatch.setattr(log_format, "MAX_LOG_BYTES", 1_000_000)
+    members = _tilt_members(4)
+    members["state.npy"] = _npy((4, 100_000), bytes(8 * 400_000))  # 3.2 MB of zeros
+    path = _zip(tmp_path / "log.npz", members, zipfile.ZIP_DEFLATED)
+    assert path.stat().st_size < 100_000
+    with pytest.raises(ConfigError, match=r"declares \d+ bytes of signals, more than a log"):
+        load_log(path)
+
+
+def test_class3_text_and_pickle_files_given_as_logs(tmp_path):
+    """Class 3: a text file, a pickle and a truncated log given to ``tiltquad replay`` are one
+    line without numpy's advice to load them "unsafely using allow_pickle"."""
+    text = tmp_path / "text.npz"
+    text.write_text("time,x\n0,1\n")
+    pickled = tmp_path / "pickle.npz"
+    pickled.write_bytes(b"\x80\x04\x95" + bytes(100))
+    good = _zip(tmp_path / "good.npz", _tilt_members())
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(good.read_bytes()[:-200])
+    for path in (text, pickled, cut):
+        line = one_line(tiltquad("replay", str(path), "--html", str(tmp_path / "r.html")))
+        assert "not a readable .npz archive" in line and "allow_pickle" not in line
+    assert not (tmp_path / "r.html").exists()
+    data, meta = load_log(good)  # the well-formed one loads, each signal writable
+    assert data["state"].shape == (4, 13) and data["state"].flags.writeable
+
+
+def test_class3_a_real_log_loads_with_its_optional_signals():
+    """Class 3: the shipped EKF scenario's log (optional and obstacle signals) and the
+    illumination log (a 0-d ``completed`` flag, 1-wide signals as 1-D) load unchanged: the
+    known keys cover what the runs write."""
+    from tiltquad_drake.core.io import write_npz_atomic
+    from tiltquad_drake.illumination.contract import VEHICLE as ILLUMINATION
+    from tiltquad_drake.tilt.contract import VEHICLE as TILT
+
+    assert {"nees", "obstacle_stats", "estimated_state"} <= TILT.log_keys
+    assert {"completed", "illuminance", "reference"} <= ILLUMINATION.log_keys
+    n = 3
+    log = {"time": np.arange(n) * 0.05, "meta": pack_meta({"kind": "illumination"})}
+    widths = {"state": 12, "vehicle_pose": 4, "lit_ellipse": 6, "illuminance": 1,
+              "off_nadir_angle": 1}  # fmt: skip
+    for key, width in widths.items():
+        log[key] = np.zeros(n) if width == 1 else np.zeros((n, width))
+    log["completed"] = np.array(True)
+    path = Path(pytest.importorskip("tempfile").mkdtemp()) / "log.npz"
+    write_npz_atomic(path, log)
+    data, meta = load_log(path)
+    assert data["completed"].shape == () and data["illuminance"].shape == (n,)
+
+
+TINY = f"""campaign: tiny
+scenario: {DIAGRAMS}/tilt_open_loop.yaml
+duration_s: 0.2
+groups:
+  - name: seeds
+    seeds: [1, 2]
+"""
+
+
+@pytest.mark.parametrize(
+    "content",
+    ["[1, 2, 3]", '{"status": 7}', '{"status": "ok", "error": 3}', "[" * 100_000, "\x00"],
+    ids=["a list", "a bad status", "a bad field", "nested past the stack", "not text"],
+)
+def test_class3_a_replaced_summary_json_is_a_run_not_stored(content, tmp_path):
+    """Class 3: a stored run's summary.json replaced by another JSON value (or by something
+    that is no JSON) is a run not stored: resuming runs it again and ``--report-only``
+    reports it as missing, where both raised TypeError."""
+    path = tmp_path / "c.yaml"
+    path.write_text(TINY)
+    campaign = parse_campaign(TINY, source=str(path))
+    out = tmp_path / "out"
+    assert run_campaign(campaign, out, workers=0).executed == 2
+    (out / "runs" / campaign.runs[0].key / "summary.json").write_text(content)
+    (out / "execution.json").write_text('{"executed": "many"}')
+    done = tiltquad("campaign", str(path), "--out", str(out), "--report-only", "--quiet")
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["runs_stored"] == 1 and summary["successes"] == 1
+    resumed = run_campaign(campaign, out, workers=0)
+    assert (resumed.executed, resumed.skipped) == (1, 1)
+    summary, _ = write_outputs(campaign, out)
+    assert summary["runs_stored"] == 2
+
+
+def test_class3_odd_metrics_values_do_not_break_the_summary(tmp_path):
+    """Class 3: a stored metrics.json that is not a mapping, or whose figures are strings, is
+    summarised without those figures (no TypeError)."""
+    campaign = parse_campaign(TINY, source="c.yaml")
+    run_campaign(campaign, tmp_path, workers=0)
+    first, second = (tmp_path / "runs" / r.key / "metrics.json" for r in campaign.runs)
+    first.write_text("[1, 2]")
+    metrics = json.loads(second.read_text())
+    metrics.update(position_error_max="far", solver_failures="some")
+    second.write_text(json.dumps(metrics))
+    summary, _ = write_outputs(campaign, tmp_path)
+    assert summary["distributions"]["position_error_max_m"] == {"n": 0}
+    assert summary["solver_failures_total"] == 0
