@@ -282,7 +282,9 @@ OBSTACLE_SCENARIOS = (
 def _obstacle_cases() -> tuple[Case, ...]:
     cases = [Case(f"{n}/{s}", n, s) for n in OBSTACLE_SCENARIOS for s in ("rti", "snopt")]
     cases += [
-        Case(f"{n}/rti/no_P", n, "rti", NO_P) for n in ("tilt_physical", "tilt_physical_wind")
+        Case(f"{n}/{s}/no_P", n, s, NO_P)
+        for n in ("tilt_physical", "tilt_physical_wind")
+        for s in ("rti", "snopt")
     ]
     return tuple(cases)
 

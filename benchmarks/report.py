@@ -374,6 +374,53 @@ def _rotor_layout(records: Records) -> str:
     return table(header, rows)
 
 
+def _pair(records: Records, record: str, labels: tuple[str, str], cell: Callable) -> str:
+    """``cell`` of two runs as "a / b"."""
+    return " / ".join(cell(run(records, record, label)) for label in labels)
+
+
+def _step_ms(r: dict[str, Any]) -> str:
+    step = r["metrics"]["controller_step_ms"]
+    return f"{step['median']:.2f} / {step['p95']:.2f} ms"
+
+
+OBSTACLE_ROWS = (  # (label, scenario, variant suffix)
+    ("`tilt_nominal` (reference)", "tilt_nominal", ""),
+    ("`tilt_wind` (reference)", "tilt_wind", ""),
+    ("`tilt_noise` (reference)", "tilt_noise", ""),
+    ("`tilt_physical` (physical)", "tilt_physical", ""),
+    ("`tilt_physical_wind` (physical, observer)", "tilt_physical_wind", ""),
+    ("`tilt_physical_long_horizon` (physical, N = 20, no P)", "tilt_physical_long_horizon", ""),
+    ("`tilt_physical`, no P", "tilt_physical", "/no_P"),
+    ("`tilt_physical_wind`, no P", "tilt_physical_wind", "/no_P"),
+)
+
+
+@block("obstacle-aware", RESULTS, "scenarios_obstacles")
+def _obstacle_aware(records: Records) -> str:
+    rec = "scenarios_obstacles"
+    rows = []
+    for label, scenario, variant in OBSTACLE_ROWS:
+        pair = (f"{scenario}/rti{variant}", f"{scenario}/snopt{variant}")
+        m = [run(records, rec, k)["metrics"] for k in pair]
+        rows.append([
+            label,
+            " / ".join(yes(x["completed"] and not x["collision"]) for x in m),
+            " / ".join(num(x["min_clearance"], 2, 100) for x in m) + " cm",
+            " / ".join(f"{x['obstacle_slack_steps']} ({x['obstacle_slack_steps_after_1s']})"
+                       for x in m),
+            " / ".join(str(x["obstacle_binding_steps"]) for x in m),
+            " / ".join(cm(x["position_error_at_20s"]) for x in m) + " cm",
+            " / ".join(num(x["position_error_max_after_1s"], 1, 100) for x in m) + " cm",
+            _pair(records, rec, pair, _away) + " cm",
+            "; ".join(_step_ms(run(records, rec, k)) for k in pair),
+        ])  # fmt: skip
+    header = ["scenario (shape): `rti` / `snopt`", "completed, no collision", "min clearance",
+              "slack steps (after 1 s)", "binding steps", "error at 20 s", "peak after 1 s",
+              "… away from the rows", "step median / p95"]  # fmt: skip
+    return table(header, rows)
+
+
 # ---------------------------------------------------------------------------------------------
 # Rendering and rewriting
 

@@ -77,13 +77,26 @@ def silence() -> None:
 
 
 def interrupted(prog: str, exc: BaseException, what: str = "nothing was written") -> int:
-    """The one line of a command stopped by Ctrl-C or SIGTERM; return 130 or 143."""
-    from tiltquad_drake.core.simulation import interrupt_exit_code
+    """The one line of a command stopped by Ctrl-C or SIGTERM; return 130 or 143. It says what
+    was kept: the interruption's own note if it has one, else ``what``."""
+    from tiltquad_drake.core.interrupts import report_interrupt
 
-    code = interrupt_exit_code(exc)
-    name = "SIGTERM" if code == 143 else "Ctrl-C"
-    sys.stderr.write(f"{prog}: interrupted ({name}); {what}\n")
-    return code
+    return report_interrupt(prog, exc, what)
+
+
+def output_failed(prog: str, exc: OSError) -> int:
+    """The one line of an output that could not be written; return its exit code, 1."""
+    sys.stderr.write(f"{prog}: error: {exc}\n")
+    return 1
+
+
+def unwritten_warning(prog: str, unwritten: Sequence[tuple[str, str]], kept: str) -> str | None:
+    """The warning line of a run whose optional outputs could not all be written."""
+    if not unwritten:
+        return None
+    from tiltquad_drake.core.output import describe_unwritten
+
+    return f"{prog}: warning: could not write {describe_unwritten(unwritten)}; {kept}"
 
 
 def figure(value: Any) -> str:
@@ -176,21 +189,18 @@ def simulate_parser(prog: str = "tiltquad simulate") -> argparse.ArgumentParser:
 def simulate_main(argv: Sequence[str] | None = None, prog: str = "tiltquad simulate") -> int:
     """``tiltquad simulate``: run one scenario into its output folder.
 
-    Exit codes: 0 done (also for a run that stopped early: the outputs say why), 2 bad input
-    (one line, nothing written), 130 / 143 stopped by Ctrl-C / SIGTERM (the partial log and
-    metrics are written when the simulation had started).
+    Exit codes: 0 done (also for a run that stopped early: the outputs say why), 1 an output
+    could not be written (one line: what, and what was kept), 2 bad input (one line, nothing
+    written), 130 / 143 stopped by Ctrl-C / SIGTERM (the partial log and metrics are written
+    when the simulation had started; after it, the log and metrics are kept).
     """
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # tiny matrices: threads only add jitter
     args = simulate_parser(prog).parse_args(argv)
     if args.quiet:
         silence()
-    from tiltquad_drake.core.simulation import terminate_as_interrupt
+    from tiltquad_drake.core.interrupts import guarded
 
-    try:
-        with terminate_as_interrupt():
-            return _simulate(args, prog)
-    except KeyboardInterrupt as exc:  # before or after the simulation: nothing half-written
-        return interrupted(prog, exc)
+    return guarded(prog, lambda: _simulate(args, prog))
 
 
 def _simulate(args: argparse.Namespace, prog: str) -> int:
@@ -211,7 +221,7 @@ def _simulate(args: argparse.Namespace, prog: str) -> int:
             scenario.validate()
         apply_scenario_flags(scenario, args)
         out = Path(args.out or OUT_ROOT / scenario.name)
-        check_output_dir(out)
+        check_output_dir(out, inputs=[args.scenario] if Path(args.scenario).is_file() else [])
         meshcat = None
         if args.meshcat:
             from pydrake.geometry import StartMeshcat
@@ -235,6 +245,8 @@ def _simulate(args: argparse.Namespace, prog: str) -> int:
             )
     except ConfigError as exc:
         return fail(prog, str(exc))
+    except OSError as exc:  # core.errors.OutputError: says what was kept
+        return output_failed(prog, exc)
     metrics = result.metrics
     if args.metrics:
         print(json.dumps(metrics, indent=2))
@@ -244,6 +256,9 @@ def _simulate(args: argparse.Namespace, prog: str) -> int:
     warning = unhealthy_warning(prog, metrics)
     if warning:  # the run's outcome, not a Python warning: printed even with --quiet
         sys.stderr.write(warning + "\n")
+    unwritten = unwritten_warning(prog, result.unwritten, f"the log and metrics are in {out}")
+    if unwritten:
+        sys.stderr.write(unwritten + "\n")
     if metrics.get("interrupted"):
         import signal
 
@@ -253,7 +268,7 @@ def _simulate(args: argparse.Namespace, prog: str) -> int:
             f"partial log and metrics are in {out}\n"
         )
         return 128 + signum
-    return 0
+    return 1 if unwritten else 0
 
 
 def commands() -> dict[str, str]:
@@ -277,12 +292,23 @@ def command(name: str) -> Callable[..., int]:
 
 def run_command(name: str, prog: str) -> int:
     """What a script in ``scripts/`` does: subcommand ``name`` on ``sys.argv[1:]``."""
-    return command(name)(sys.argv[1:], prog=prog)
+    from tiltquad_drake.core.interrupts import guarded
+
+    # Guarded from the start: the imports take seconds, and Ctrl-C then is one line too.
+    return guarded(prog, lambda: command(name)(sys.argv[1:], prog=prog))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``tiltquad COMMAND [ARGS]``."""
+    from tiltquad_drake.core.interrupts import guarded
+
     argv = list(sys.argv[1:] if argv is None else argv)
+    prog = f"tiltquad {argv[0]}" if argv and not argv[0].startswith("-") else "tiltquad"
+    # Guarded from the start: the imports take seconds, and Ctrl-C then is one line too.
+    return guarded(prog, lambda: _main(argv))
+
+
+def _main(argv: list[str]) -> int:
     names = sorted(commands())
     if not argv or argv[0] in ("-h", "--help"):
         print(f"usage: tiltquad {{{','.join(names)}}} [ARGS]\n\n"

@@ -22,12 +22,14 @@ Progress = Callable[[float], None]
 
 @dataclasses.dataclass
 class RunResult:
-    """What a run produced: the log (with ``time``), its metadata, metrics and output files."""
+    """What a run produced: the log (with ``time``), its metadata, metrics and output files;
+    ``unwritten``: the optional outputs that could not be written, as (what, why)."""
 
     log: dict[str, np.ndarray]
     meta: dict[str, Any]
     metrics: dict[str, Any]
     files: list[Path]
+    unwritten: list[tuple[str, str]] = dataclasses.field(default_factory=list)
 
 
 @dataclasses.dataclass(frozen=True)
