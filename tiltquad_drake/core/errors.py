@@ -8,3 +8,8 @@ allowed.
 
 class ConfigError(ValueError):
     """An invalid parameter, scenario field or input file, named in the message."""
+
+
+class OutputError(OSError):
+    """An output that could not be written (a full disk, a folder that cannot be replaced);
+    the message says what was kept and where."""

@@ -13,8 +13,9 @@ scenario, field names). The file is identical byte for byte between runs of the 
 (N×3, ``TIMING_FIELDS``) is written to ``timing.npz`` beside it.
 
 The folder is checked, locked and written as one run (:func:`~tiltquad_drake.core.output.
-staged_run_dir`), and a run stopped by SIGINT/SIGTERM writes its partial log and metrics,
-``interrupted`` naming the signal, as the tilt run does.
+output_folder`), the log and metrics first (kept by a later signal or full disk), and a run
+stopped by SIGINT/SIGTERM writes its partial log and metrics, ``interrupted`` naming the
+signal, as the tilt run does.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
-from tiltquad_drake.core.output import staged_run_dir
+from tiltquad_drake.core.output import OutputFolder, output_folder
 from tiltquad_drake.core.simulation import collect_logs, release_systems, simulate
 from tiltquad_drake.core.validation import require_positive
 from tiltquad_drake.core.vehicle import Progress, RunResult
@@ -68,16 +69,19 @@ def run_illumination(
     ``meshcat``, the run is shown live. ``replay`` writes ``replay.html`` (recorded in
     ``meshcat``, or a short-lived loopback one).
     """
-    with staged_run_dir(out_dir) as stage:  # checked and locked before the simulation
-        result, diagram = _run_into(scenario, stage, duration_s, progress, figures, replay, meshcat)
+    with output_folder(out_dir) as output:  # checked and locked before the simulation
+        result, diagram = _run_into(
+            scenario, output, duration_s, progress, figures, replay, meshcat
+        )
     release_systems(diagram)  # pydrake cannot free Python systems: free what they hold
-    result.files = [pathlib.Path(out_dir) / f.relative_to(stage) for f in result.files]
+    result.files = [pathlib.Path(out_dir) / f.relative_to(output.stage) for f in result.files]
+    result.unwritten = output.unwritten
     return result
 
 
 def _run_into(
     scenario: Scenario,
-    out_dir: pathlib.Path,
+    output: OutputFolder,
     duration_s: float | None,
     progress: Progress | None,
     figures: bool,
@@ -106,50 +110,59 @@ def _run_into(
         stop=stop,
         progress=progress,
     )
-    failure = outcome.stopped or outcome.failure or outcome.interruption
-    log = collect_log(systems, outcome.context, config)
-    log["completed"] = np.array(failure is None)
-    meta = {
-        "name": scenario.name,
-        "kind": "illumination",
-        "seed": int(scenario.random_seed),
-        "duration_s": float(duration),
-        "mode": config.mpc.mode,
-        "failure": failure,
-        "scenario": dataclasses.asdict(config),
-        "state_names": list(STATE_NAMES),
-        "stats_fields": list(STATS_FIELDS),
-        "timing_fields": list(TIMING_FIELDS),
-    }
-    log["meta"] = np.array(json.dumps(meta, sort_keys=True))
-    metrics = compute_metrics(log, config)
-    wall = outcome.wall_time_s
-    sim_time = float(log["time"][-1]) if len(log["time"]) else 0.0
-    metrics.update(
-        name=scenario.name,
-        seed=int(scenario.random_seed),
-        failure=meta["failure"],
-        wall_time_s=wall,
-        simulated_time_s=sim_time,
-        real_time_factor=sim_time / wall if wall > 0 else None,
-        interrupted=outcome.interrupted,
-    )
-    # Wall-clock solve times go to timing.npz so that log.npz is reproducible byte for byte.
-    timing = log.pop("timing")
-    files = [out_dir / "log.npz", out_dir / "timing.npz", out_dir / "metrics.json"]
-    write_npz_atomic(files[0], log)
-    write_npz_atomic(files[1], {"time": log["time"], "timing": timing})
-    write_json_atomic(files[2], metrics)
+    out_dir = output.stage
+    with output.essentials():  # first, and kept whatever follows
+        failure = outcome.stopped or outcome.failure or outcome.interruption
+        log = collect_log(systems, outcome.context, config)
+        log["completed"] = np.array(failure is None)
+        meta = {
+            "name": scenario.name,
+            "kind": "illumination",
+            "seed": int(scenario.random_seed),
+            "duration_s": float(duration),
+            "mode": config.mpc.mode,
+            "failure": failure,
+            "scenario": dataclasses.asdict(config),
+            "state_names": list(STATE_NAMES),
+            "stats_fields": list(STATS_FIELDS),
+            "timing_fields": list(TIMING_FIELDS),
+        }
+        log["meta"] = np.array(json.dumps(meta, sort_keys=True))
+        metrics = compute_metrics(log, config)
+        wall = outcome.wall_time_s
+        sim_time = float(log["time"][-1]) if len(log["time"]) else 0.0
+        metrics.update(
+            name=scenario.name,
+            seed=int(scenario.random_seed),
+            failure=meta["failure"],
+            wall_time_s=wall,
+            simulated_time_s=sim_time,
+            real_time_factor=sim_time / wall if wall > 0 else None,
+            interrupted=outcome.interrupted,
+        )
+        # Wall-clock solve times go to timing.npz so that log.npz is reproducible byte for byte.
+        timing = log.pop("timing")
+        files = [out_dir / "log.npz", out_dir / "timing.npz", out_dir / "metrics.json"]
+        write_npz_atomic(files[0], log)
+        write_npz_atomic(files[1], {"time": log["time"], "timing": timing})
+        write_json_atomic(files[2], metrics)
     if figures:
         from tiltquad_drake.illumination.plots import save_run_figures
 
         title = f"{scenario.name} (mode {config.mpc.mode})"
-        files += save_run_figures(log, config, out_dir, title=title)
+        drawn = output.extra(
+            "the figures", lambda: save_run_figures(log, config, out_dir, title=title)
+        )
+        files += drawn or []
     if replay:
         from tiltquad_drake.illumination.scene.animation import publish_illumination_run
 
-        publish_illumination_run(meshcat, log, meta, html_path=out_dir / "replay.html")
-        files.append(out_dir / "replay.html")
+        html = out_dir / "replay.html"
+        recorded = output.extra(
+            "replay.html", lambda: publish_illumination_run(meshcat, log, meta, html_path=html)
+        )
+        if recorded is not None:
+            files.append(html)
     return RunResult(log, meta, metrics, files), systems.diagram
 
 

@@ -12,7 +12,9 @@ Outputs in the run folder (each written atomically):
 - PNG figures (:mod:`.plots`) and ``replay.html`` (Meshcat animation, one offline file).
 
 The folder is checked, locked and written as one run (:func:`~tiltquad_drake.core.output.
-staged_run_dir`): files go to a fresh temporary folder that replaces ``out_dir`` at the end.
+output_folder`): files go to a fresh temporary folder that replaces ``out_dir`` at the end.
+The log, timing and metrics are written first; a signal or a full disk after them keeps them
+(a figure or ``replay.html`` that could not be written is listed in ``RunResult.unwritten``).
 A run stopped by SIGINT/SIGTERM writes its partial log and metrics, ``interrupted`` naming the
 signal and ``failure`` saying when.
 """
@@ -27,7 +29,7 @@ import numpy as np
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import write_json_atomic, write_npz_atomic
 from tiltquad_drake.core.log_format import pack_meta
-from tiltquad_drake.core.output import staged_run_dir
+from tiltquad_drake.core.output import OutputFolder, output_folder
 from tiltquad_drake.core.simulation import collect_logs, release_systems, simulate
 from tiltquad_drake.core.vehicle import Progress, RunResult
 from tiltquad_drake.tilt.diagram import TiltDiagram, build_tilt_diagram
@@ -158,18 +160,19 @@ def run_tilt(
     **build_options: Any,
 ) -> RunResult:
     """Simulate ``scenario`` and write log, timing, metrics, figures and replay into ``out_dir``."""
-    with staged_run_dir(out_dir) as stage:  # checked and locked before the simulation
+    with output_folder(out_dir) as output:  # checked and locked before the simulation
         result, diagram = _run_into(
-            scenario, stage, duration_s, progress, figures, replay, meshcat, build_options
+            scenario, output, duration_s, progress, figures, replay, meshcat, build_options
         )
     release_systems(diagram)  # pydrake cannot free Python systems: free what they hold
-    result.files = [Path(out_dir) / f.relative_to(stage) for f in result.files]
+    result.files = [Path(out_dir) / f.relative_to(output.stage) for f in result.files]
+    result.unwritten = output.unwritten
     return result
 
 
 def _run_into(
     scenario: Scenario,
-    out_dir: Path,
+    output: OutputFolder,
     duration_s: float | None,
     progress: Progress | None,
     figures: bool,
@@ -182,56 +185,64 @@ def _run_into(
     built, log, facts = simulate_tilt(
         scenario, duration_s=duration, progress=progress, meshcat=meshcat, **build_options
     )
-    solve_time = log["solver_stats"][:, 0].copy()
-    log["solver_stats"][:, 0] = 0.0  # wall clock: kept in timing.npz so the log is reproducible
-    meta = {
-        "name": scenario.name,
-        "kind": "tilt",
-        "seed": scenario.random_seed,
-        "solver": "open_loop" if tilt.open_loop else tilt.nmpc.solver,
-        "duration_s": duration,
-        "waypoints": [list(map(float, w)) for w in tilt.planner.waypoints_m],
-        "target": list(map(float, DEFAULT_ROOM.target_m)),
-        "arm_length_m": tilt.vehicle.arm_length_m,
-        "rotor_radius_m": tilt.vehicle.rotor_radius_m,
-        "collision": facts["collision"],
-        "failure": facts["failure"],
-        "vehicle_shape": tilt.safety.vehicle_shape,
-        "obstacle_constraints": bool(tilt.nmpc.obstacles.enabled and not tilt.open_loop),
-        # A wall-clock time limit makes fallbacks depend on machine load.
-        "reproducible": tilt.nmpc.time_limit_s == 0,
-    }
-    metrics = tilt_metrics(
-        {**log, "solver_stats": np.column_stack([solve_time, log["solver_stats"][:, 1:]])},
-        duration_s=duration,
-        collision=facts["collision"],
-        solver_failures=facts["solver_failures"],
-        controller_step_s=facts["controller_step_s"],
-        wall_time_s=facts["wall_time_s"],
-        failure=facts["failure"],
-        vehicle_shape=tilt.safety.vehicle_shape,
-    )
-    metrics["interrupted"] = facts["interrupted"]
-    files = [out_dir / "log.npz", out_dir / "timing.npz", out_dir / "metrics.json"]
-    write_npz_atomic(files[0], {**log, "meta": pack_meta(meta)})
-    steps = facts["controller_step_s"]
-    write_npz_atomic(
-        files[1],
-        {
-            "time": log["time"],
-            "solve_time_s": solve_time,
-            "update_time": np.arange(steps.size) * tilt.nmpc.sample_period_s,
-            "controller_step_s": steps,
-        },
-    )
-    write_json_atomic(files[2], metrics)
+    out_dir = output.stage
+    with output.essentials():  # first, and kept whatever follows
+        solve_time = log["solver_stats"][:, 0].copy()
+        log["solver_stats"][:, 0] = 0.0  # wall clock, in timing.npz: the log is reproducible
+        meta = {
+            "name": scenario.name,
+            "kind": "tilt",
+            "seed": scenario.random_seed,
+            "solver": "open_loop" if tilt.open_loop else tilt.nmpc.solver,
+            "duration_s": duration,
+            "waypoints": [list(map(float, w)) for w in tilt.planner.waypoints_m],
+            "target": list(map(float, DEFAULT_ROOM.target_m)),
+            "arm_length_m": tilt.vehicle.arm_length_m,
+            "rotor_radius_m": tilt.vehicle.rotor_radius_m,
+            "collision": facts["collision"],
+            "failure": facts["failure"],
+            "vehicle_shape": tilt.safety.vehicle_shape,
+            "obstacle_constraints": bool(tilt.nmpc.obstacles.enabled and not tilt.open_loop),
+            # A wall-clock time limit makes fallbacks depend on machine load.
+            "reproducible": tilt.nmpc.time_limit_s == 0,
+        }
+        metrics = tilt_metrics(
+            {**log, "solver_stats": np.column_stack([solve_time, log["solver_stats"][:, 1:]])},
+            duration_s=duration,
+            collision=facts["collision"],
+            solver_failures=facts["solver_failures"],
+            controller_step_s=facts["controller_step_s"],
+            wall_time_s=facts["wall_time_s"],
+            failure=facts["failure"],
+            vehicle_shape=tilt.safety.vehicle_shape,
+        )
+        metrics["interrupted"] = facts["interrupted"]
+        files = [out_dir / "log.npz", out_dir / "timing.npz", out_dir / "metrics.json"]
+        write_npz_atomic(files[0], {**log, "meta": pack_meta(meta)})
+        steps = facts["controller_step_s"]
+        write_npz_atomic(
+            files[1],
+            {
+                "time": log["time"],
+                "solve_time_s": solve_time,
+                "update_time": np.arange(steps.size) * tilt.nmpc.sample_period_s,
+                "controller_step_s": steps,
+            },
+        )
+        write_json_atomic(files[2], metrics)
     if figures:
         from tiltquad_drake.tilt.plots import plot_tilt_run
 
-        files += plot_tilt_run(log, scenario.name, out_dir)
+        files += (
+            output.extra("the figures", lambda: plot_tilt_run(log, scenario.name, out_dir)) or []
+        )
     if replay:
         from tiltquad_drake.tilt.scene.animation import publish_run
 
-        publish_run(meshcat, log, meta, html_path=out_dir / "replay.html")
-        files.append(out_dir / "replay.html")
+        html = out_dir / "replay.html"
+        recorded = output.extra(
+            "replay.html", lambda: publish_run(meshcat, log, meta, html_path=html)
+        )
+        if recorded is not None:
+            files.append(html)
     return RunResult(log, meta, metrics, files), built.diagram
