@@ -132,11 +132,11 @@ README = "README.md"
 FILES = (README, RESULTS)
 
 
-def cm(value_m: float | None) -> str:
+def cm(value_m: float | None, unit: bool = False) -> str:
     """A distance in cm: two decimals below 1 cm, one above (how results.md reads them)."""
     if value_m is None:
         return "—"
-    return num(value_m, 2 if abs(value_m) < 0.01 else 1, 100)
+    return num(value_m, 2 if abs(value_m) < 0.01 else 1, 100, "cm" if unit else "")
 
 
 def mm(value_m: float | None) -> str:
@@ -271,8 +271,8 @@ def _report_rows(records: Records) -> str:
                 _intervals(log["binding_intervals_s"]),
                 num(away["fraction_left_out"], 1, 100, "%"),
                 f"{cm(away['position_error_max_m'])} cm at {away['peak_time_s']:.2f} s",
-                cm(log["away_from_rows_0.5s"]["position_error_max_m"]) + " cm",
-                cm(log["away_from_rows_2s"]["position_error_max_m"]) + " cm",
+                cm(log["away_from_rows_0.5s"]["position_error_max_m"], True),
+                cm(log["away_from_rows_2s"]["position_error_max_m"], True),
                 f"{cm(dy)}, {cm(dz)} cm",
             ])  # fmt: skip
     header = ["run", "rows bind (s)", "left out", "peak away from the rows",
@@ -346,10 +346,10 @@ def _edited_path(records: Records) -> str:
         m, log = r["metrics"], r["log"]
         fx, fy = m["body_force_final"][:2]
         rows.append([
-            label, cm(m["position_error_at_20s"]) + " cm",
-            cm(m["position_error_max_after_1s"]) + " cm", cm(m["position_error_final"]) + " cm",
-            cm(m["position_error_rms"]) + " cm", f"{num(fx, 2)}, {num(fy, 2)} N",
-            cm(log["z_offset_max_2_5_4_5s_m"]) + " cm", cm(log["z_offset_max_13_16s_m"]) + " cm",
+            label, cm(m["position_error_at_20s"], True),
+            cm(m["position_error_max_after_1s"], True), cm(m["position_error_final"], True),
+            cm(m["position_error_rms"], True), f"{num(fx, 2)}, {num(fy, 2)} N",
+            cm(log["z_offset_max_2_5_4_5s_m"], True), cm(log["z_offset_max_13_16s_m"], True),
         ])  # fmt: skip
     header = ["`tilt_clearance_path`, `rti`", "error at 20 s", "peak after 1 s", "error at 25 s",
               "RMS", "body force x, y at the end", "above the reference, 2.5–4.5 s (floor)",
@@ -418,6 +418,34 @@ def _obstacle_aware(records: Records) -> str:
     header = ["scenario (shape): `rti` / `snopt`", "completed, no collision", "min clearance",
               "slack steps (after 1 s)", "binding steps", "error at 20 s", "peak after 1 s",
               "… away from the rows", "step median / p95"]  # fmt: skip
+    return table(header, rows)
+
+
+def _vector(values: list[float] | None, digits: int = 2) -> str:
+    if values is None:
+        return "—"
+    return "[" + ", ".join(num(v, digits) for v in values) + "]"
+
+
+@block("observer", RESULTS, "scenarios_observer")
+def _observer(records: Records) -> str:
+    rows = []
+    for case, label in (
+        ("heavier", "plant 20 % heavier (`tilt.mismatch.mass_scale: 1.2`)"),
+        ("wind", "constant wind [2.5, 2.5, 0] N (`tilt_wind_observer`)"),
+        ("nominal", "nominal"),
+    ):
+        for state in ("off", "on"):
+            r = run(records, "scenarios_observer", f"{case}/{state}")
+            m = r["metrics"]
+            rows.append([
+                label, state, yes(m["completed"]), _collision(m),
+                cm(m["position_error_at_20s"], True), cm(m["position_error_rms"], True),
+                _vector(r["log"].get("disturbance_estimate_final_n")) + " N"
+                if "disturbance_estimate_final_n" in r["log"] else "—",
+            ])  # fmt: skip
+    header = ["`tilt_clearance_path`-based case, `rti`", "observer", "completed", "collision",
+              "error at 20 s", "RMS", "d̂ over the last second"]  # fmt: skip
     return table(header, rows)
 
 

@@ -40,8 +40,10 @@ from typing import Any
 
 from tiltquad_drake.campaign.record import THREAD_VARIABLES, failure_record, run_spec
 from tiltquad_drake.campaign.spec import Campaign, RunSpec
-from tiltquad_drake.campaign.store import RunStore
+from tiltquad_drake.campaign.store import RunStore, campaign_layout
 from tiltquad_drake.campaign.worker_watch import WorkerWatch
+from tiltquad_drake.core.interrupts import interrupts_blocked
+from tiltquad_drake.core.output import claim_folder
 
 #: progress(done, total, record): called once before the first run (record None) and after each.
 Progress = Callable[[int, int, dict[str, Any] | None], None]
@@ -168,7 +170,27 @@ def run_campaign(
     their memory; nothing is lost or run twice (a batch is complete and stored before the
     restart). None: :data:`RECYCLE_RUNS` on the ``LocalCluster`` started here, never on a
     cluster or client given (its workers are not this campaign's to restart); 0: never.
+
+    ``out_dir`` must be new, empty or this campaign's own folder, and is locked while the
+    campaign runs (:func:`~tiltquad_drake.campaign.store.campaign_layout`): a ConfigError
+    otherwise, before anything runs.
     """
+    with claim_folder(out_dir, campaign_layout(campaign)):
+        return _execute(campaign, out_dir, workers, scheduler, client, progress, retry_failed,
+                        keep_logs, recycle_runs)  # fmt: skip
+
+
+def _execute(
+    campaign: Campaign,
+    out_dir: str | Path,
+    workers: int | None,
+    scheduler: str | None,
+    client: Any,
+    progress: Progress | None,
+    retry_failed: bool,
+    keep_logs: bool,
+    recycle_runs: int | None,
+) -> Execution:
     if workers is not None and (not isinstance(workers, int) or workers < 0):
         from tiltquad_drake.core.errors import ConfigError
 
@@ -413,14 +435,27 @@ def local_cluster(workers: int | None = None) -> Iterator[Any]:
     # too, so a later restart that happens to fall 15 s after an earlier one lost the workers
     # for good (measured: 1000 runs of 2 s, batches of ~15 s, hung after a few restarts). The
     # nannies restart their own workers, so the cleanup is not needed here.
-    with dask.config.set({"distributed.deploy.lost-worker-timeout": "365 days"}):
-        cluster = LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",  # any free port: others may run a cluster here too
-            silence_logs=logging.ERROR,
-            env={name: "1" for name in THREAD_VARIABLES},
-        )
-        with cluster, Client(cluster) as client:
-            yield client
+    n_workers = workers or os.cpu_count() or 1
+    with (
+        dask.config.set({"distributed.deploy.lost-worker-timeout": "365 days"}),
+        contextlib.ExitStack() as stack,
+    ):
+        # The terminal's Ctrl-C goes to the whole process group: a worker process still
+        # starting (importing) would print a KeyboardInterrupt traceback. The cluster's loop
+        # thread is started with SIGINT blocked, and the worker processes it spawns (now and
+        # when restarting them) inherit the mask; the client alone stops the campaign.
+        with interrupts_blocked():
+            cluster = stack.enter_context(
+                LocalCluster(
+                    n_workers=0,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=":0",  # any free port: others may run a cluster here too
+                    silence_logs=logging.ERROR,
+                    env={name: "1" for name in THREAD_VARIABLES},
+                )
+            )
+        client = stack.enter_context(Client(cluster))
+        cluster.scale(n_workers)
+        client.wait_for_workers(n_workers, timeout=RESTART_TIMEOUT_S)
+        yield client

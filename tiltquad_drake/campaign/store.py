@@ -14,6 +14,11 @@ Layout (``DIR`` = ``--out``)::
 
 Every file goes through :mod:`tiltquad_drake.core.io`'s atomic writers: a campaign killed at any
 moment leaves each run either complete or absent, and a re-run redoes only the absent ones.
+
+A campaign writes into ``DIR`` only if it is new, empty, or this campaign's own folder (its
+``campaign.json`` names the same campaign and vehicle): :func:`campaign_layout`, checked and
+locked by :func:`tiltquad_drake.core.output.claim_folder`, so a user's folder, a ``simulate``
+run's folder or another campaign's is refused, and so is a second command while one writes it.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from typing import Any
 
 from tiltquad_drake.campaign.spec import Campaign
 from tiltquad_drake.core.io import atomic_open, write_json_atomic
+from tiltquad_drake.core.output import Layout, transient
 from tiltquad_drake.vehicles import vehicle
 
 _SUMMARY_FIELDS = (
@@ -46,6 +52,32 @@ _EXECUTION_TYPES = {
 #: Largest stored JSON file read (bytes): a run's metrics.json is a few kB, campaign.json ~1 kB
 #: per run (MAX_CAMPAIGN_RUNS of them).
 MAX_STORED_BYTES = 200_000_000
+
+
+def campaign_layout(campaign: Campaign) -> Layout:
+    """The folder ``campaign`` may write: new, empty, or holding its own ``campaign.json``."""
+    own = Layout(
+        f"campaign {campaign.name!r}'s outputs",
+        "a campaign writes only into a new or empty folder, or resumes in its own",
+        ("campaign.json", "execution.json", "results.csv", "summary.json", "report.md", "*.png"),
+        (("runs", None),),
+    )
+
+    def owner(folder: Path) -> str | None:
+        manifest = RunStore._read(folder / "campaign.json")
+        if manifest is None:  # not a campaign's folder: name what it holds
+            names = [e.name for e in sorted(folder.iterdir()) if not transient(e.name)]
+            listed = ", ".join(repr(n) for n in names[:3]) + (" …" if len(names) > 3 else "")
+            return f"holds files that are not {own.what} ({listed}); {own.rule}"
+        found = manifest.get("campaign"), manifest.get("kind")
+        if found == (campaign.name, campaign.kind):
+            return None
+        return (
+            f"holds the results of campaign {found[0]!r} ({found[1]}), not {campaign.name!r} "
+            f"({campaign.kind}); a campaign resumes only in its own folder: choose another"
+        )
+
+    return dataclasses.replace(own, owner=owner)
 
 
 class RunStore:
