@@ -33,12 +33,23 @@ __all__ = [
 
 
 def write_outputs(campaign: Campaign, out_dir: str | Path) -> tuple[dict[str, Any], list[Path]]:
-    """Write ``results.csv``, ``summary.json`` and the report; return (summary, files)."""
+    """Write ``results.csv``, ``summary.json`` and the report; return (summary, files).
+
+    ``out_dir`` must be this campaign's folder (or new, or empty) and not being written by
+    another command (:func:`~tiltquad_drake.campaign.store.campaign_layout`).
+    """
+    from tiltquad_drake.campaign.store import campaign_layout
+    from tiltquad_drake.core.output import claim_folder
+
+    with claim_folder(out_dir, campaign_layout(campaign)):
+        return _write_outputs(campaign, Path(out_dir))
+
+
+def _write_outputs(campaign: Campaign, out: Path) -> tuple[dict[str, Any], list[Path]]:
     from tiltquad_drake.campaign.report import write_report
     from tiltquad_drake.campaign.results import summarize, table, write_csv, write_summary
     from tiltquad_drake.campaign.store import RunStore
 
-    out = Path(out_dir)
     rows = table(out)
     write_csv(rows, out / "results.csv", campaign.kind)
     summary = summarize(rows, campaign.kind)

@@ -1,9 +1,11 @@
 """``scripts/campaign.py``: run a campaign file, then write its table and report.
 
 Exit code 0 when the campaign ran (failed runs are results, not errors), 2 with one line on
-stderr for a bad campaign file or flag or a scheduler that does not answer (nothing written), 1
-with one line when the scheduler went away mid-campaign, 130 / 143 when stopped by Ctrl-C /
-SIGTERM (in every case the finished runs are kept: run the same command again to resume).
+stderr for a bad campaign file or flag, a scheduler that does not answer, or an ``--out`` that is
+not new, empty or this campaign's own folder, or that another command is writing (nothing
+written), 1 with one line when the scheduler went away mid-campaign, 130 / 143 when stopped by
+Ctrl-C / SIGTERM (in every case the finished runs are kept: run the same command again to
+resume).
 ``--workers`` above this machine's cores is capped to them, with a note.
 """
 
@@ -15,6 +17,7 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 from tiltquad_drake.core.cli import (
     OUT_ROOT,
@@ -49,13 +52,12 @@ def parser(prog: str = "tiltquad campaign") -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None, prog: str = "tiltquad campaign") -> int:
     """``tiltquad campaign``: run a campaign file, then write its table and report."""
     args = parser(prog).parse_args(argv)
-    from tiltquad_drake.core.simulation import terminate_as_interrupt
+    from tiltquad_drake.core.interrupts import guarded
 
-    try:
-        with terminate_as_interrupt():
-            return _main(args, prog)
-    except KeyboardInterrupt as exc:  # before or after the runs (during them: see _main)
-        return interrupted(prog, exc, "finished runs are stored; run the same command to resume")
+    # Before or after the runs (during them: see _run_and_report).
+    return guarded(
+        prog, lambda: _main(args, prog), "finished runs are stored; run the same command to resume"
+    )
 
 
 def workers_for_machine(workers: int | None, prog: str, quiet: bool) -> int | None:
@@ -70,15 +72,12 @@ def workers_for_machine(workers: int | None, prog: str, quiet: bool) -> int | No
 
 
 def _main(args: argparse.Namespace, prog: str) -> int:
-    from tiltquad_drake.campaign import load_campaign, run_campaign, write_outputs
-    from tiltquad_drake.campaign.execute import (
-        SchedulerLostError,
-        SchedulerUnavailableError,
-        WorkersLostError,
-        probe_scheduler,
-    )
-    from tiltquad_drake.core.output import check_output_dir
+    from tiltquad_drake.campaign import load_campaign
+    from tiltquad_drake.campaign.execute import SchedulerUnavailableError, probe_scheduler
+    from tiltquad_drake.campaign.store import campaign_layout
+    from tiltquad_drake.core.output import check_output_dir, claim_folder
 
+    folder = contextlib.ExitStack()
     try:
         if args.limit == 0:
             raise ConfigError("--limit must be >= 1")
@@ -94,8 +93,22 @@ def _main(args: argparse.Namespace, prog: str) -> int:
         campaign = load_campaign(args.campaign, duration_s=args.duration, limit=args.limit)
         out = args.out or OUT_ROOT / "campaigns" / campaign.name
         check_output_dir(out)
+        # Held over the runs and the report: a second command into it is refused meanwhile.
+        folder.enter_context(claim_folder(out, campaign_layout(campaign)))
     except ConfigError as exc:
         return fail(prog, str(exc))
+    with folder:
+        return _run_and_report(args, prog, campaign, out)
+
+
+def _run_and_report(args: argparse.Namespace, prog: str, campaign: Any, out: Path) -> int:
+    from tiltquad_drake.campaign import run_campaign, write_outputs
+    from tiltquad_drake.campaign.execute import (
+        SchedulerLostError,
+        SchedulerUnavailableError,
+        WorkersLostError,
+    )
+
     workers = workers_for_machine(args.workers, prog, args.quiet)
     if not args.report_only and workers != 0:
         # One line for every cluster fault (below), never distributed's own tracebacks.

@@ -427,6 +427,8 @@ def _quiet_client_logs() -> Iterator[None]:
 def local_cluster(workers: int | None = None) -> Iterator[Any]:
     """A client of a ``LocalCluster``: ``workers`` processes (default: all cores), one thread
     each, the thread variables set to 1 before each worker starts."""
+    from multiprocessing import resource_tracker
+
     import dask
     from distributed import Client, LocalCluster
 
@@ -444,6 +446,9 @@ def local_cluster(workers: int | None = None) -> Iterator[Any]:
         # starting (importing) would print a KeyboardInterrupt traceback. The cluster's loop
         # thread is started with SIGINT blocked, and the worker processes it spawns (now and
         # when restarting them) inherit the mask; the client alone stops the campaign.
+        # multiprocessing's resource tracker, when it starts, unblocks SIGINT in the thread
+        # that starts it (SIG_UNBLOCK, not a restore): it is started here, first.
+        resource_tracker.ensure_running()
         with interrupts_blocked():
             cluster = stack.enter_context(
                 LocalCluster(
@@ -451,7 +456,7 @@ def local_cluster(workers: int | None = None) -> Iterator[Any]:
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=":0",  # any free port: others may run a cluster here too
-                    silence_logs=logging.ERROR,
+                    silence_logs=logging.CRITICAL,  # a fault is one line, from the client
                     env={name: "1" for name in THREAD_VARIABLES},
                 )
             )

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from tiltquad_drake.campaign.spec import RunSpec
+from tiltquad_drake.core.interrupts import raise_if_interrupted
 from tiltquad_drake.core.native_output import native_stdout_silenced
 from tiltquad_drake.core.vehicle import Vehicle
 from tiltquad_drake.vehicles import vehicle_of
@@ -45,8 +46,9 @@ def run_spec(spec: RunSpec, keep_log: bool = False) -> dict[str, Any]:
             result = vehicle.run(
                 spec.scenario, Path(tmp), duration_s=spec.duration_s, figures=False, replay=False
             )
-            if result.metrics.get("interrupted"):  # Ctrl-C of an in-process campaign: not a
-                raise KeyboardInterrupt  # result to store, the campaign stops (and resumes)
+            # Ctrl-C / SIGTERM of an in-process campaign: not a result to store, the campaign
+            # stops (and resumes), with the run's signal.
+            raise_if_interrupted(result.metrics)
             with np.load(Path(tmp) / "timing.npz") as archive:
                 timing = {k: archive[k] for k in archive.files}
             record["metrics"] = result.metrics

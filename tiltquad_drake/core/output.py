@@ -200,6 +200,11 @@ def _matches(name: str, patterns: Iterable[str]) -> bool:
     return any(fnmatch.fnmatchcase(name, p) for p in patterns)
 
 
+def transient(name: str) -> bool:
+    """Whether ``name`` is one this module or the atomic writers leave while writing."""
+    return _matches(name, TRANSIENT_PATTERNS)
+
+
 @dataclasses.dataclass(frozen=True)
 class Layout:
     """What a command writes into its output folder: how its own folder is told from a user's.
