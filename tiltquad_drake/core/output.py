@@ -36,6 +36,7 @@ import dataclasses
 import errno
 import fcntl
 import fnmatch
+import json
 import os
 import secrets
 import shutil
@@ -388,7 +389,8 @@ class OutputFolder:
     ``stage`` is the temporary folder the files go to. :meth:`essentials` writes what must not
     be lost; after it, an interruption or error keeps the stage (``kept``). :meth:`extra` writes
     an optional output; one that fails is listed in ``unwritten`` as (what, reason). ``note``
-    is the kept part, as an interruption's line says it.
+    is the kept part, as an interruption's line says it; ``describe`` (if set) words it from
+    the written folder instead.
     """
 
     def __init__(self, target: Path, real: Path, stage: Path) -> None:
@@ -399,6 +401,7 @@ class OutputFolder:
         self.unwritten: list[tuple[str, str]] = []
         self.note = f"the log and metrics are in {target}"
         self.writing: str | None = None
+        self.describe: Callable[[Path], str] | None = None
         self._disk_full: str | None = None
 
     @contextlib.contextmanager
@@ -437,6 +440,24 @@ class OutputFolder:
 
 def _reason(exc: OSError) -> str:
     return exc.strerror or str(exc) or type(exc).__name__
+
+
+def runs_kept(folder: Path, shown: Path, missing: str) -> str:
+    """What an interrupted comparison kept in ``folder``: "the runs a, b (partial) are in DIR;
+    ``missing``" (a run is partial when its metrics say it was interrupted)."""
+    names = []
+    for entry in sorted(folder.iterdir()):
+        metrics = entry / "metrics.json"
+        if entry.is_dir() and not transient(entry.name) and metrics.is_file():
+            try:
+                partial = bool(json.loads(metrics.read_text()).get("interrupted"))
+            except (OSError, ValueError, AttributeError):
+                partial = True
+            names.append(entry.name + (" (partial)" if partial else ""))
+    if not names:
+        return f"no run finished; {missing}"
+    runs = f"the run {names[0]} is" if len(names) == 1 else f"the runs {', '.join(names)} are"
+    return f"{runs} in {shown}; {missing}"
 
 
 def describe_unwritten(unwritten: Sequence[tuple[str, str]]) -> str:
@@ -492,7 +513,7 @@ def output_folder(
                 _commit(output)
                 committed = True
                 if isinstance(exc, KeyboardInterrupt):
-                    note = output.note
+                    note = output.describe(real) if output.describe else output.note
                     if output.writing is not None:
                         note += f"; stopped while writing {output.writing}"
                     raise Interrupted(signal_of(exc), note) from None

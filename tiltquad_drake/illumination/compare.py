@@ -1,14 +1,22 @@
 """Run several illumination scenarios and put them side by side: a markdown table of metrics and
 figures like the paper's (inputs, states, pitch and height with bounds, lit-spot path).
+
+The folder is one output (:func:`~tiltquad_drake.core.output.output_folder`, layout
+:func:`compare_layout`): checked, locked, written into a fresh folder swapped in at the end.
+Ctrl-C or SIGTERM stops the comparison: the runs so far are kept, no table is written.
 """
 
 import math
 import pathlib
+import sys
 from collections.abc import Sequence
 
 import numpy as np
 
+from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.interrupts import raise_if_interrupted
 from tiltquad_drake.core.io import write_json_atomic, write_text_atomic
+from tiltquad_drake.core.output import RUN_LAYOUT, Layout, output_folder, runs_kept
 from tiltquad_drake.core.plotting import (
     LEGEND_FONTSIZE,
     axis_label,
@@ -161,22 +169,58 @@ def compare_illumination(
     out_dir: pathlib.Path,
     *,
     duration_s: float | None = None,
+    unwritten: list[tuple[str, str]] | None = None,
 ) -> dict[str, dict]:
     """Run each file into ``out_dir/<name>/`` and write ``comparison.md``/``.json`` and the
-    ``compare_*.png`` figures into ``out_dir``; return the metrics by run name."""
+    ``compare_*.png`` figures into ``out_dir``; return the metrics by run name.
+
+    Every scenario is loaded before the first run. A run stopped by SIGINT/SIGTERM stops the
+    comparison (``Interrupted``), keeping the runs so far; ``out_dir`` is replaced as a whole.
+    The optional outputs that could not be written are added to ``unwritten`` (what, why).
+    """
     out_dir = pathlib.Path(out_dir)
+    scenarios = [load_scenario(path, kind="illumination") for path in scenario_files]
+    names = [s.name for s in scenarios]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ConfigError(f"--scenarios name the runs {twice} more than once: one folder each")
+    inputs = [p for p in scenario_files if pathlib.Path(p).is_file()]
     results, logs, configs = {}, {}, {}
-    for path in scenario_files:
-        scenario = load_scenario(path, kind="illumination")
-        run = run_illumination(scenario, out_dir / scenario.name, duration_s=duration_s)
-        results[scenario.name] = run.metrics
-        logs[scenario.name] = run.log
-        configs[scenario.name] = scenario.illumination
-    write_text_atomic(out_dir / "comparison.md", markdown_table(results))
-    write_json_atomic(out_dir / "comparison.json", results)
-    figures = comparison_figures(logs, configs)
-    save_figures({f"{name}.png": fig for name, fig in figures.items()}, out_dir)
+    with output_folder(out_dir, compare_layout(names), inputs=inputs) as output:
+        output.describe = lambda folder: runs_kept(folder, out_dir, "no table was written")
+        for scenario in scenarios:
+            run = run_illumination(scenario, output.stage / scenario.name, duration_s=duration_s)
+            raise_if_interrupted(run.metrics)  # the comparison stops with its run
+            results[scenario.name] = run.metrics
+            logs[scenario.name] = run.log
+            configs[scenario.name] = scenario.illumination
+            output.unwritten += run.unwritten
+        with output.essentials("comparison.md and comparison.json"):
+            write_text_atomic(output.stage / "comparison.md", markdown_table(results))
+            write_json_atomic(output.stage / "comparison.json", results)
+        output.describe = None
+        output.note = f"the runs and comparison.md are in {out_dir}"
+        figures = comparison_figures(logs, configs)
+        named = {f"{name}.png": fig for name, fig in figures.items()}
+        output.extra("the comparison figures", lambda: save_figures(named, output.stage))
+    if unwritten is not None:
+        unwritten.extend(output.unwritten)
     return results
+
+
+#: The heading comparison.md starts with (how a comparison's folder is told from a user's).
+HEADING = "| metric | "
+
+
+def compare_layout(names: Sequence[str]) -> Layout:
+    """What ``tiltquad compare-illumination`` of the runs ``names`` writes into its folder."""
+    return Layout(
+        "an illumination comparison's outputs",
+        "a comparison replaces its whole folder",
+        ("comparison.md", "comparison.json", "compare_*.png"),
+        tuple((name, RUN_LAYOUT) for name in names),
+        (("comparison.md", HEADING.encode()),),
+    )
 
 
 #: The runs ``tiltquad compare-illumination`` compares by default (shipped scenarios).
@@ -187,13 +231,26 @@ DEFAULT_SCENARIOS = ("illumination_constrained", "illumination_paper_bounds",
 def main(argv: list[str] | None = None, prog: str = "tiltquad compare-illumination") -> int:
     """``tiltquad compare-illumination``: the constrained, paper-bounds and unconstrained runs
     side by side in ``--out`` (default ``out/illumination_compare``): comparison.md/.json, the
-    paper-like figures and each run. Exit code 1 when a run did not complete."""
+    paper-like figures and each run. Exit code 1 when a run did not complete or an output could
+    not be written, 130 / 143 when stopped by Ctrl-C / SIGTERM (the runs so far are kept)."""
+    from tiltquad_drake.core.interrupts import guarded
+
+    return guarded(prog, lambda: _main(argv, prog))
+
+
+def _main(argv: list[str] | None, prog: str) -> int:
     import warnings
 
-    from tiltquad_drake.core.cli import OUT_ROOT, OneLineParser, fail, positive_float
-    from tiltquad_drake.core.errors import ConfigError
+    from tiltquad_drake.core.cli import (
+        OUT_ROOT,
+        OneLineParser,
+        fail,
+        output_failed,
+        positive_float,
+        unwritten_warning,
+    )
 
-    parser = OneLineParser(prog=prog, description=main.__doc__.splitlines()[0])
+    parser = OneLineParser(prog=prog, description=(main.__doc__ or "").splitlines()[0])
     parser.add_argument("--out", type=pathlib.Path, default=OUT_ROOT / "illumination_compare")
     parser.add_argument("--duration", type=positive_float, help="override each run's length (s)")
     parser.add_argument("--scenarios", nargs="+", default=list(DEFAULT_SCENARIOS),
@@ -204,9 +261,17 @@ def main(argv: list[str] | None = None, prog: str = "tiltquad compare-illuminati
         with warnings.catch_warnings():
             if args.quiet:
                 warnings.simplefilter("ignore")
-            results = compare_illumination(args.scenarios, args.out, duration_s=args.duration)
+            unwritten: list[tuple[str, str]] = []
+            results = compare_illumination(
+                args.scenarios, args.out, duration_s=args.duration, unwritten=unwritten
+            )
     except ConfigError as err:
         return fail(prog, str(err))
+    except OSError as exc:  # core.errors.OutputError: says what was kept
+        return output_failed(prog, exc)
     print((args.out / "comparison.md").read_text())
+    warning = unwritten_warning(prog, unwritten, f"the runs are in {args.out}")
+    if warning:
+        print(warning, file=sys.stderr)
     failed = [name for name, m in results.items() if not m["completed"]]
-    return 1 if failed else 0
+    return 1 if failed or warning else 0
