@@ -125,8 +125,9 @@ def _check_inputs(
         source = _real(Path(given))
         if source == real or (folder and _inside(source, real)):
             where = "holds" if folder and source != real else "is"
+            named = "" if os.fspath(given) == os.fspath(path) else f" {str(given)!r},"
             raise ConfigError(
-                f"{flag} {str(path)!r} {where} {str(given)!r}, an input of this command; "
+                f"{flag} {str(path)!r} {where}{named} an input of this command; "
                 f"choose another {'folder' if folder else 'file'}"
             )
 

@@ -35,6 +35,11 @@ from pydrake.math import RigidTransform
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.io import write_text_atomic
 
+#: The tag every HTML file this package writes carries in its ``<head>``: how ``replay --html``
+#: tells a file it may replace from a user's (:func:`~tiltquad_drake.core.output.
+#: check_output_file`).
+GENERATOR_TAG = '<meta name="generator" content="tiltquad-drake replay">'
+
 
 @dataclasses.dataclass(frozen=True)
 class RecordingSummary:
@@ -157,10 +162,13 @@ def finish_recording(meshcat: Meshcat, *, loop: bool = False) -> None:
 def write_static_html(meshcat: Meshcat, path: str | os.PathLike[str], extra_html: str = "") -> str:
     """Write ``meshcat.StaticHtml()`` atomically to ``path`` (offline, self-contained).
 
-    ``extra_html`` (e.g. :func:`tiltquad_drake.viz.hud.hud_html`) goes before ``</body>``.
-    Returns the path as a string.
+    ``extra_html`` (e.g. :func:`tiltquad_drake.viz.hud.hud_html`) goes before ``</body>``;
+    :data:`GENERATOR_TAG` opens the ``<head>``. Returns the path as a string.
     """
     html = meshcat.StaticHtml()
+    head = html.find("<head>")
+    at = head + len("<head>") if head >= 0 else 0
+    html = html[:at] + "\n  " + GENERATOR_TAG + html[at:]
     if extra_html:
         cut = html.rfind("</body>")
         html = html[:cut] + extra_html + html[cut:] if cut >= 0 else html + extra_html

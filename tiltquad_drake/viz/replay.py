@@ -21,7 +21,7 @@ from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.limits import MAX_REPLAY_FPS, REPLAY_SPEED_RANGE, require_between
 from tiltquad_drake.core.log_format import load_log
 from tiltquad_drake.core.output import check_output_file
-from tiltquad_drake.viz.recording import make_meshcat
+from tiltquad_drake.viz.recording import GENERATOR_TAG, make_meshcat
 
 
 def _publish(
@@ -55,6 +55,8 @@ def _parser(prog: str) -> argparse.ArgumentParser:
     p.add_argument("log", help="path to a run's log.npz")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1)")
     p.add_argument("--html", metavar="FILE", help="write the offline replay HTML here and exit")
+    p.add_argument("--force", action="store_true",
+                   help="let --html replace a file tiltquad did not write")  # fmt: skip
     p.add_argument("--port", type=int, default=None, help="Meshcat port (default: first free)")
     p.add_argument("--fps", type=float, default=None, help="frames/s of the recorded animation")
     p.add_argument("--wait", type=float, default=20.0, help="seconds to wait for a browser")
@@ -65,9 +67,17 @@ def _parser(prog: str) -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None, prog: str = "tiltquad replay") -> int:
-    """Command line: exit code 0 on success, 2 for a bad argument or log file."""
-    parser = _parser(prog)
-    args = parser.parse_args(argv)
+    """Command line: exit code 0 on success, 2 for a bad argument or log file, 130 / 143 when
+    stopped by Ctrl-C / SIGTERM (one line; a live replay says so too)."""
+    from tiltquad_drake.core.interrupts import guarded
+
+    args = _parser(prog).parse_args(argv)
+    return guarded(prog, lambda: _main(args, prog))
+
+
+def _main(args: argparse.Namespace, prog: str) -> int:
+    from tiltquad_drake.core.interrupts import interrupt_exit_code, signal_label, signal_of
+
     try:
         if not (np.isfinite(args.speed) and args.speed > 0):
             raise ConfigError(f"--speed must be > 0, got {args.speed}")
@@ -76,8 +86,9 @@ def main(argv: Sequence[str] | None = None, prog: str = "tiltquad replay") -> in
         if args.fps is not None:
             require_between("--fps", args.fps, 1.0, MAX_REPLAY_FPS,
                             "MAX_REPLAY_FPS in tiltquad_drake/core/limits.py")  # fmt: skip
-        if args.html:
-            check_output_file(args.html, "--html")  # before loading and recording anything
+        if args.html:  # before loading and recording anything; never the log itself
+            check_output_file(args.html, "--html", inputs=[args.log],
+                              signature=GENERATOR_TAG.encode(), force=args.force)  # fmt: skip
         if args.port is not None and not 1 <= args.port <= 65535:
             raise ConfigError(f"--port must be in 1..65535, got {args.port}")
         signals, meta = load_log(args.log)
@@ -96,9 +107,11 @@ def main(argv: Sequence[str] | None = None, prog: str = "tiltquad replay") -> in
         return 2
     try:
         return _play(meshcat, signals, meta, args)
-    except KeyboardInterrupt:  # Ctrl-C ends a live replay: one line, no traceback
-        print(f"{prog}: interrupted (Ctrl-C)", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C ends a live replay: one line, no traceback
+        note = getattr(exc, "note", None)
+        line = f"{prog}: interrupted ({signal_label(signal_of(exc))})"
+        print(line + (f"; {note}" if note else ""), file=sys.stderr)
+        return interrupt_exit_code(exc)
 
 
 def _play(meshcat: Meshcat, signals: Mapping[str, np.ndarray], meta: Mapping[str, Any],
@@ -113,10 +126,12 @@ def _play(meshcat: Meshcat, signals: Mapping[str, np.ndarray], meta: Mapping[str
     _publish(meshcat, signals, meta, fps=args.fps)  # leaves play controls in the viewer
     print(f"played {shown} frames; the recorded animation is in the viewer's Animations menu")
     if not args.no_hold:
-        print("serving until Ctrl-C", flush=True)
+        from tiltquad_drake.core.interrupts import Interrupted, signal_of
+
         try:
+            print("serving until Ctrl-C", flush=True)
             while True:
                 time.sleep(1.0)
-        except KeyboardInterrupt:
-            pass
+        except KeyboardInterrupt as exc:  # the way to end it, still an interruption: 130
+            raise Interrupted(signal_of(exc), "stopped serving the replay") from None
     return 0
