@@ -57,7 +57,7 @@ MAX_STORED_BYTES = 200_000_000
 def campaign_layout(campaign: Campaign) -> Layout:
     """The folder ``campaign`` may write: new, empty, or holding its own ``campaign.json``."""
     own = Layout(
-        f"campaign {campaign.name!r}'s outputs",
+        f"the outputs of campaign {campaign.name!r}",
         "a campaign writes only into a new or empty folder, or resumes in its own",
         ("campaign.json", "execution.json", "results.csv", "summary.json", "report.md", "*.png"),
         (("runs", None),),
