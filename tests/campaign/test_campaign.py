@@ -47,12 +47,29 @@ groups:
   - name: wind
     constant_wind: {magnitude_n: [2.0], direction_deg: [90.0]}
   - name: wall
-    initial_offset_m: [[-4.5, 0.0, 0.0]]
+    initial_offset_m: [[-0.5, 0.0, 0.0]]
 """
 
 
 def tiny(text: str = TINY, **kwargs):
     return parse_campaign(text, source="tiny.yaml", base_dir=DIAGRAMS, **kwargs)
+
+
+@pytest.fixture
+def wall_run_fails(monkeypatch):
+    """The 'wall' run (the one starting at x = 1.5 m) raises when it starts, in this process:
+    a run whose simulation raises is stored as failed. (A start in a wall, the real cause, is
+    refused when the campaign is loaded.)"""
+    from tiltquad_drake.tilt import run
+
+    check = run.initial_state
+
+    def initial_state(scenario, *args, **kwargs):
+        if (scenario.tilt.initial_position_m or [0.0])[0] == 1.5:
+            raise ConfigError("tilt.initial_position_m: a fault injected by the test")
+        return check(scenario, *args, **kwargs)
+
+    monkeypatch.setattr(run, "initial_state", initial_state)
 
 
 def test_expansion_applies_each_variation_to_a_copy():
@@ -71,7 +88,7 @@ def test_expansion_applies_each_variation_to_a_copy():
     assert mism.scenario.tilt.vehicle.mass_kg == 1.32  # the controller's model stays nominal
     assert wind.scenario.tilt.wind.mode == "constant"
     assert wind.scenario.tilt.wind.constant_force_n == [0.0, 2.0, 0.0]
-    assert wall.scenario.tilt.initial_position_m == [-2.5, 2.0, 1.5]
+    assert wall.scenario.tilt.initial_position_m == [1.5, 2.0, 1.5]
     assert all(r.duration_s == 0.3 for r in c.runs)
     assert c.base.tilt.mismatch.mass_scale == 1.0 and c.base.tilt.wind.mode == "none"
     assert len(c.unique_keys()) == 6
@@ -111,7 +128,7 @@ def test_content_key_is_stable_and_content_only():
     )
 
 
-def test_run_resume_and_failures_are_recorded(tmp_path):
+def test_run_resume_and_failures_are_recorded(tmp_path, wall_run_fails):
     c = tiny()
     first = run_campaign(c, tmp_path, workers=0)
     assert (first.executed, first.skipped, first.failed) == (6, 0, 1)
@@ -172,7 +189,7 @@ def test_campaign_killed_by_sigkill_resumes(tmp_path):
     assert resumed.skipped == len(stored) and resumed.executed == 12 - len(stored)
 
 
-def test_results_table_and_report(tmp_path):
+def test_results_table_and_report(tmp_path, wall_run_fails):
     c = tiny()
     run_campaign(c, tmp_path, workers=0, keep_logs=True)
     summary, files = write_outputs(c, tmp_path)
@@ -184,7 +201,7 @@ def test_results_table_and_report(tmp_path):
     assert rows[5]["failure_cause"] == "error: ConfigError" and rows[5]["status"] == "failed"
     assert rows[2]["mass_scale"] == "0.8" and rows[2]["cf_scale"] == "1.1"
     assert rows[4]["wind_force_n"] == "2.0" and rows[4]["wind_dir_deg"] == "90.0"
-    assert rows[5]["offset_x_m"] == "-4.5" and rows[0]["seed"] == "3"
+    assert rows[5]["offset_x_m"] == "-0.5" and rows[0]["seed"] == "3"
     assert float(rows[0]["simulated_time_s"]) == pytest.approx(0.3, abs=0.03)
     assert math.isfinite(float(rows[0]["position_error_max_m"]))
     assert summary["runs"] == 6 and summary["successes"] == 5
@@ -214,10 +231,15 @@ def test_results_table_and_report(tmp_path):
         (("mass_scale: [0.8, 1.2]", "masscale: [1]"), "unknown key 'masscale'"),
         (("magnitude_n: [2.0]", "magnitude_n: [-1]"), r"magnitude_n\[0\] must be >= 0"),
         (("direction_deg: [90.0]", "direction_deg: [.nan]"), "must be a finite number"),
-        (("[[-4.5, 0.0, 0.0]]", "[[1, 2]]"), r"\[0\] must be \[dx, dy, dz\]"),
+        (("[[-0.5, 0.0, 0.0]]", "[[1, 2]]"), r"\[0\] must be \[dx, dy, dz\]"),
+        (
+            ("[[-0.5, 0.0, 0.0]]", "[[1.0, 0.5, 0.0]]"),
+            r"groups\[3\] \(wall\) run 0: tilt\.initial_position_m = \[3\.0, 2\.5, 1\.5\] "
+            r"\(the start\) is in collision with wall_2",
+        ),
         (("duration_s: 0.3", "duration_s: -1"), "'duration_s' must be a finite number > 0"),
         (("  - name: wind", "  - name: seeds"), "is used by another group"),
-        (("  - name: wind", "  - name: off"), r"groups\[2\]\.name' is required.*got False"),
+        (("  - name: wind", "  - name: off"), r"groups\[2\]\.name' is required.*got false"),
         (
             ("tilt.wind.mode: gaussian", "tilt.wind.mode: storm"),
             r"groups\[0\] \(seeds\) run 0: tilt\.wind\.mode must be one of",
@@ -280,7 +302,7 @@ def test_local_cluster_matches_in_process_results(tmp_path):
         threads = client.run(lambda: os.environ.get("OPENBLAS_NUM_THREADS"))
         dask = run_campaign(c, tmp_path / "dask", client=client)
     assert list(threads.values()) == ["1", "1"]
-    assert dask.workers == 2 and dask.executed == 6 and dask.failed == inline.failed == 1
+    assert dask.workers == 2 and dask.executed == 6 and dask.failed == inline.failed == 0
     assert dask.scheduler.startswith("tcp://")
     for key in c.unique_keys():
         a = json.loads((tmp_path / "inline" / "runs" / key / "summary.json").read_text())

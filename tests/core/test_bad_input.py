@@ -259,10 +259,15 @@ def test_zero_quaternion_initial_state():
     [([3.0, 2.5, 1.5], "wall_2"), ([5.0, 5.0, 1.0], "window_sill"), ([-1.0, 2.0, 1.5], "west")],
 )
 def test_initial_state_inside_a_wall_fails_before_running(tmp_path, position, obstacle):
-    scenario = parse_scenario(T + f"  initial_position_m: {position}\n  open_loop: true\n")
-    with pytest.raises(
+    text = T + f"  initial_position_m: {position}\n  open_loop: true\n"
+    with pytest.raises(  # at load: a campaign's start offsets are checked before any run
         ConfigError, match=rf"tilt\.initial_position_m .* collision with {obstacle}"
-    ):
+    ) as info:
+        parse_scenario(text, source="bad.yaml")
+    assert_raised_here(info)
+    scenario = parse_scenario(T + "  open_loop: true\n")
+    scenario.tilt.initial_position_m = position  # set after loading: the run checks it too
+    with pytest.raises(ConfigError, match=rf"collision with {obstacle}"):
         initial_state(scenario)
     with pytest.raises(ConfigError, match="start inside the free space") as info:
         run_tilt(scenario, tmp_path / "out", figures=False, replay=False)

@@ -432,9 +432,9 @@ def test_class3_campaign_sizes_and_workers(tmp_path):
     trillion seeds); --workers above the cores is capped with a note."""
     huge = "campaign: big\nscenario: tilt_nominal.yaml\ngroups:\n  - name: s\n    seeds: {count: "
     start = time.perf_counter()
-    with pytest.raises(ConfigError, match=r"count must be an integer in \[1, 100000\]"):
+    with pytest.raises(ConfigError, match=r"count must be an integer in \[1, 10000\]"):
         parse_campaign(huge + "1000000000000}\n", base_dir=DIAGRAMS)
-    with pytest.raises(ConfigError, match=r"more than 100000"):
+    with pytest.raises(ConfigError, match=r"more than 10000 "):
         parse_campaign(
             "campaign: big\nscenario: tilt_nominal.yaml\ngroups:\n  - name: v\n    values: "
             "{tilt.wind.sigma_n: "

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import subprocess
 import sys
 import zipfile
@@ -379,3 +380,277 @@ def test_class3_odd_metrics_values_do_not_break_the_summary(tmp_path):
     summary, _ = write_outputs(campaign, tmp_path)
     assert summary["distributions"]["position_error_max_m"] == {"n": 0}
     assert summary["solver_failures_total"] == 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Class 4: values that cannot work are refused before anything runs
+# ---------------------------------------------------------------------------------------------
+
+ZEROS = "[" + ", ".join(["0.0"] * 13) + "]"
+
+
+def _weights(value: str, n: int = 13) -> str:
+    return "[" + ", ".join([value] * n) + "]"
+
+
+@pytest.mark.parametrize(
+    "nmpc, pattern",
+    [
+        ("state_weights: " + ZEROS,
+         r"tilt\.nmpc\.terminal_cost 'lqr' finds no terminal weight P for nmpc\.state_weights "
+         r"\[0\.0, .*the Riccati equation of the hover model has no stabilising solution"),
+        ("state_weights: " + _weights("1.0e200"),
+         r"tilt\.nmpc\.state_weights must be <= 1e\+150 \(matlab_weight_semantics squares"),
+        ("state_weights: " + _weights("1.0e-200"),
+         r"finds no terminal weight P for nmpc\.state_weights \[1e-200, "),
+        ("input_weights: " + _weights("1.0e-200", 6),
+         r"terminal_cost 'lqr' needs every input weight > 0 \(their squares, the quadratic "
+         r"weights, underflow to 0\), got \[1e-200"),
+        ("state_weights: [40, 40, 10, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]",
+         r"finds no terminal weight P"),
+    ],
+    ids=["all zero", "1e200 squares to inf", "1e-200 squares to 0", "inputs 1e-200",
+         "position only"],
+)  # fmt: skip
+def test_class4_lqr_weights_without_a_riccati_solution_fail_at_load(nmpc, pattern):
+    """Class 4: ``terminal_cost: lqr`` with weights whose Riccati equation has no finite
+    stabilising solution is one ConfigError at load (the equation is solved there, as the OCP
+    solves it), where the diagram build raised ValueError."""
+    text = T + f"  nmpc: {{solver: rti, input_target: hover, terminal_cost: lqr, {nmpc}}}\n"
+    with pytest.raises(ConfigError, match=pattern) as info:
+        parse_scenario(text, source="bad.yaml")
+    assert "np.float" not in short_error(info)
+
+
+def test_class4_lqr_through_the_flag_and_the_shipped_weights(tmp_path):
+    """Class 4: ``--terminal-cost lqr`` on a scenario whose state weights are all 0 is refused
+    before the run (one line, exit 2, nothing written); the shipped weights load with P."""
+    from tiltquad_drake.vehicles import load_scenario
+
+    assert load_scenario("tilt_nominal").tilt.nmpc.terminal_cost == "lqr"
+    path = tmp_path / "zero.yaml"
+    path.write_text(T + f"  nmpc: {{solver: rti, state_weights: {ZEROS}}}\n")
+    parse_scenario(path.read_text())  # without P the weights are allowed
+    out = tmp_path / "out"
+    line = one_line(tiltquad("simulate", str(path), "--terminal-cost", "lqr", "--out", str(out),
+                             *QUICK))  # fmt: skip
+    assert "terminal_cost 'lqr' finds no terminal weight P" in line and not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["simulate", "tilt_open_loop", "--duration", "1e9"],
+        ["compare", "--duration", "1e9"],
+        ["compare-illumination", "--duration", "1e9"],
+        ["compare-illumination", "--duration", "3600.5", "--quiet"],
+    ],
+    ids=["simulate", "compare", "compare-illumination", "just above"],
+)
+def test_class4_one_duration_rule_for_every_command(args, tmp_path):
+    """Class 4: ``--duration`` above MAX_DURATION_S (3600 s) is one line and exit 2 for every
+    command that takes it, before anything runs or is written (compare and compare-illumination
+    accepted 1e9, a run that outlived its parent's SIGKILL)."""
+    out = tmp_path / "out"
+    line = one_line(tiltquad(*args, "--out", str(out)))
+    assert re.search(
+        r"--duration must be <= 3600\.0, got (1000000000\.0|3600\.5) \(a judgement", line
+    )
+    assert not out.exists()
+
+
+def test_class4_the_duration_rule_holds_for_the_functions_and_campaigns(tmp_path):
+    """Class 4: the comparison functions and a campaign's ``--duration`` apply the same rule."""
+    from tiltquad_drake.illumination.compare import compare_illumination
+    from tiltquad_drake.tilt.compare import compare_tilt
+
+    with pytest.raises(ConfigError, match=r"duration_s must be <= 3600\.0"):
+        compare_tilt(tmp_path / "a", duration_s=1e9)
+    with pytest.raises(ConfigError, match=r"duration_s must be <= 3600\.0"):
+        compare_illumination(["illumination_constrained"], tmp_path / "b", duration_s=4000.0)
+    path = tmp_path / "c.yaml"
+    path.write_text(TINY)
+    line = one_line(tiltquad("campaign", str(path), "--duration", "1e9", "--out", str(tmp_path)
+                             + "/c"))  # fmt: skip
+    assert "'duration_s' must be <= 3600.0" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
+
+
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        (T + "  estimation: {mode: ekf, imu: {rate_hz: 1.0e6}}\n",
+         r"tilt\.estimation\.imu\.rate_hz must be <= 1000\.0, got 1000000\.0 \(the filter"),
+        (T + "  estimation: {mode: ekf, imu: {rate_hz: 1000.5}}\n", r"rate_hz must be <= 1000"),
+        (T + "  estimation: {imu: {rate_hz: 2.0e3}}\n", r"imu\.rate_hz must be <= 1000"),
+        ("name: t\nsimulator: {max_step_size: 1.0e-9, use_error_control: false}\ntilt: {}\n",
+         r"simulator\.max_step_size must be >= 0\.0001, got 1e-09 \(smaller steps resolve"),
+        ("name: t\nsimulator: {max_step_size: 5.0e-5}\ntilt: {}\n",
+         r"max_step_size must be >= 0\.0001, got 5e-05"),
+        ("name: t\nsimulator: {max_step_size: 1.0e-7}\nillumination: {}\n",
+         r"simulator\.max_step_size must be >= 0\.0001"),
+    ],
+    ids=["IMU 1 MHz", "IMU just above", "IMU in truth mode too", "step 1e-9 fixed",
+         "step 5e-5 error-controlled", "illumination step"],
+)  # fmt: skip
+def test_class4_imu_rate_and_integrator_step_are_bounded(text, pattern):
+    """Class 4: an IMU rate above MAX_IMU_RATE_HZ (a 2 s run at 1 MHz would take 11 h) and a
+    ``simulator.max_step_size`` below MIN_STEP_SIZE_S (1e-9 s: stuck at t = 0) are one
+    ConfigError naming the field, the bound and why; the bounds themselves load."""
+    with pytest.raises(ConfigError, match=pattern) as info:
+        parse_scenario(text, source="bad.yaml")
+    short_error(info)
+    parse_scenario(T + "  estimation: {mode: ekf, imu: {rate_hz: 1000.0}}\n")
+    parse_scenario("name: t\nsimulator: {max_step_size: 1.0e-4, use_error_control: false}\n"
+                   "tilt: {}\n")  # fmt: skip
+
+
+CAMPAIGN_HEAD = f"campaign: c\nscenario: {DIAGRAMS}/tilt_open_loop.yaml\nduration_s: 0.2\n"
+
+
+@pytest.mark.parametrize(
+    "group, pattern",
+    [
+        ("initial_offset_m: [[100, 0, 0]]",
+         r"groups\[0\] \(g\) run 0: tilt\.initial_position_m = \[102\.0, 2\.0, 1\.5\] "
+         r"(\(the start\) is in collision with east_wall|is outside the room)"),
+        ("initial_offset_m: [[0, 0, 0], [1.0, 0.5, 0.0]]",
+         r"run 1: tilt\.initial_position_m = \[3\.0, 2\.5, 1\.5\] .* collision with wall_2"),
+        ("initial_offset_m: {dz_m: [-1.47]}", r"collision with floor"),
+        ("values: {tilt.initial_position_m: [[2, 2, 1.5], [-1, 2, 1.5]]}",
+         r"run 1: tilt\.initial_position_m = \[-1\.0, 2\.0, 1\.5\] .*(west_wall|outside)"),
+    ],
+    ids=["outside the room", "inside a wall", "in the floor", "by a values axis"],
+)  # fmt: skip
+def test_class4_campaign_starts_are_checked_against_the_room_at_load(group, pattern, tmp_path):
+    """Class 4: a campaign whose start offsets put a run in collision with the room is refused
+    at load, naming the group, the run and the obstacle (every such run failed in collision
+    after the campaign had started); through the command line nothing is written."""
+    text = CAMPAIGN_HEAD + f"groups:\n  - name: g\n    {group}\n"
+    with pytest.raises(ConfigError, match=pattern) as info:
+        parse_campaign(text, source="c.yaml")
+    short_error(info)
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    line = one_line(tiltquad("campaign", str(path), "--out", str(tmp_path / "out")))
+    assert "c.yaml: groups[0] (g) run " in line and "tilt.initial_position_m = [" in line
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "group, pattern",
+    [
+        ("seeds: {count: 100000}", r"count must be an integer in \[1, 10000\], got 100000"),
+        ("seeds: {first: 5, count: 10001}", r"count must be an integer in \[1, 10000\]"),
+        ("random_mismatch: {count: 100000, mass_scale: [0.9, 1.1]}", r"in \[1, 10000\]"),
+        ("values: {tilt.wind.sigma_n: " + str([0.1] * 101) + ", random_seed: "
+         + str(list(range(100))) + "}", r"has 10100 runs .* more than 10000"),
+    ],
+    ids=["100 000 seeds", "10 001 seeds", "random mismatch", "a product of values"],
+)  # fmt: skip
+def test_class4_campaign_size_is_checked_without_expanding(group, pattern):
+    """Class 4: a campaign of more than MAX_CAMPAIGN_RUNS (10 000) runs is one line from its
+    counts alone, before any run is expanded (the 100 000 seeds the bound allowed were
+    expanded for minutes without a line)."""
+    with pytest.raises(ConfigError, match=pattern) as info:
+        parse_campaign(CAMPAIGN_HEAD + f"groups:\n  - name: g\n    {group}\n", source="c.yaml")
+    short_error(info)
+
+
+def test_class4_a_seed_sweep_expands_like_separate_runs():
+    """Class 4: the expansion of a seed sweep (which reuses the group's first run and sets the
+    seed) gives exactly the runs, keys and scenarios that parsing each run in full gives."""
+    import dataclasses
+
+    sweep = parse_campaign(CAMPAIGN_HEAD + "groups:\n  - name: g\n    set: {tilt.wind.mode: "
+                           "gaussian}\n    seeds: {first: 7, count: 3}\n")  # fmt: skip
+    for run in sweep.runs:
+        seed = run.scenario.random_seed
+        alone = parse_campaign(CAMPAIGN_HEAD + "groups:\n  - name: g\n    set: {tilt.wind.mode: "
+                               f"gaussian}}\n    seeds: [{seed}]\n")  # fmt: skip
+        assert run.key == alone.runs[0].key
+        got = dataclasses.replace(run.scenario, name="x")
+        assert dataclasses.asdict(got) == dataclasses.asdict(
+            dataclasses.replace(alone.runs[0].scenario, name="x")
+        )
+    assert [r.scenario.random_seed for r in sweep.runs] == [7, 8, 9]
+    assert sweep.runs[0].scenario is not sweep.runs[1].scenario
+    assert sweep.runs[0].scenario.tilt is not sweep.runs[1].scenario.tilt
+
+
+def test_class4_estimator_health_rule_against_its_three_bounds():
+    """Class 4: ``estimator_healthy`` follows the documented rule (fewer than 5 % of received
+    fixes rejected, mean NEES below 3 times its dimension, at most 1 s without a fused fix):
+    each bound on both sides, a NaN NEES, and no fix received."""
+    from tiltquad_drake.core.health import (
+        MAX_FIX_AGE_S,
+        MAX_NEES_RATIO,
+        MAX_REJECTED_FRACTION,
+        estimator_health,
+    )
+
+    def healthy(received=2500, rejected=4, nees=8.9, age=0.02) -> bool:
+        return estimator_health(received, rejected, nees, 9, age)["estimator_healthy"]
+
+    assert healthy() and healthy(rejected=124) and not healthy(rejected=125)  # 5 % of 2500
+    assert healthy(nees=26.9) and not healthy(nees=27.0) and not healthy(nees=float("nan"))
+    assert healthy(age=MAX_FIX_AGE_S) and not healthy(age=1.01)
+    assert not healthy(received=0, rejected=0, age=2.5)  # no fix: the age grows with the run
+    assert healthy(received=0, rejected=0, age=0.5)  # a half-second run before its first fix
+    shipped = {"tilt_ekf": (2499, 4, 8.90, 0.02), "tilt_ekf_dropout": (2426, 4, 9.17, 0.51)}
+    for received, rejected, nees, age in shipped.values():
+        assert healthy(received, rejected, nees, age)
+        assert rejected / received < MAX_REJECTED_FRACTION / 10 and nees / 9 < MAX_NEES_RATIO / 2
+
+
+EKF = (
+    "name: e\nsimulation_duration: 1.5\nsimulator: {integration_scheme: runge_kutta2, "
+    "use_error_control: false, max_step_size: 0.0025}\ntilt:\n  wind: {mode: none}\n"
+    "  nmpc: {solver: rti, input_target: hover}\n"
+)
+
+
+@pytest.mark.parametrize(
+    "estimation, why",
+    [
+        ("{mode: ekf, motion_capture: {latency_s: 3.0}, ekf: {buffer_horizon_s: 3.1}}",
+         r"0\.0 % of the fixes rejected, .* up to 1\.5 s without a fused fix"),
+        ("{mode: ekf, motion_capture: {dropout_probability: 0.999999}}",
+         r"up to 1\.5 s without a fused fix"),
+        ("{mode: ekf, imu: {rate_hz: 20.0}, motion_capture: {rate_hz: 20.0}, ekf: "
+         "{buffer_horizon_s: 0.1}}", r"[5-9]\d\.\d % of the fixes rejected, mean NEES \d+"),
+    ],
+    ids=["latency longer than the run", "every fix dropped", "IMU slower than the controller"],
+)  # fmt: skip
+def test_class4_a_failing_estimator_is_unhealthy_warned_and_a_campaign_failure(
+    estimation, why, tmp_path
+):
+    """Class 4: an EKF that never fuses a fix (latency past the run, every fix lost) or rejects
+    most of them at an absurd NEES (an IMU slower than the controller) completes with a
+    healthy controller, but ``estimator_healthy`` false, one warning line (also with --quiet),
+    and a campaign counts the run as a failure (``estimator unhealthy``)."""
+    from tiltquad_drake.campaign.results import failure_cause
+
+    path = tmp_path / "e.yaml"
+    path.write_text(EKF + f"  estimation: {estimation}\n")
+    out = tmp_path / "run"
+    line = one_line(tiltquad("simulate", str(path), "--out", str(out), *QUICK), code=0)
+    assert line.startswith("tiltquad simulate: warning: the state estimator was not healthy: ")
+    assert re.search(why, line), line
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["completed"] and metrics["controller_healthy"]
+    assert metrics["estimator_healthy"] is False
+    record = {"status": "ok", "metrics": metrics, "log_summary": {"state_finite": True}}
+    assert failure_cause(record) == "estimator unhealthy"
+
+
+def test_class4_the_shipped_dropout_scenario_stays_healthy(tmp_path):
+    """Class 4: ``tilt_ekf_dropout`` (a 0.5 s outage and 1 % lost fixes, the shipped EKF run
+    nearest the bounds) is healthy over its whole 25 s flight, without a warning line."""
+    out = tmp_path / "run"
+    done = tiltquad("simulate", "tilt_ekf_dropout", "--solver", "rti", "--out", str(out), *QUICK,
+                    timeout=600)  # fmt: skip
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["estimator_healthy"] is True and metrics["completed"]
+    assert 0.5 <= metrics["fix_age_max_s"] < 0.6 and metrics["fixes_rejected_fraction"] < 0.01

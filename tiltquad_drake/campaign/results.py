@@ -10,7 +10,8 @@ column is listed in ``docs/formats.md``).
 collision, with a healthy controller), ``failure_cause`` (``error: <ExceptionType>``,
 ``collision: <obstacle>``, the illumination run's stop reason, ``state not finite``,
 ``incomplete``, or ``controller unhealthy``: the run finished but its controller fell back on
-too many steps, ``controller_healthy`` false by the rule of :mod:`tiltquad_drake.core.health`),
+too many steps, ``controller_healthy`` false by the rule of :mod:`tiltquad_drake.core.health`,
+or ``estimator unhealthy``: its state estimator failed the rule of the same module),
 ``error_type``, ``error`` (first 300 characters).
 """
 
@@ -82,6 +83,8 @@ def failure_cause(record: dict[str, Any]) -> str | None:
         return "incomplete"
     if m.get("controller_healthy") is False:  # absent (a result stored before it): healthy
         return "controller unhealthy"
+    if m.get("estimator_healthy") is False:  # absent: no estimator (or stored before the rule)
+        return "estimator unhealthy"
     return None
 
 

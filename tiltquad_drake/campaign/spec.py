@@ -28,6 +28,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import itertools
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -205,6 +206,7 @@ def _expand_group(
             "time, MAX_CAMPAIGN_RUNS in tiltquad_drake/core/limits.py)"
         )
     runs = []
+    parsed: dict[str, Scenario] = {}
     for index, combo in enumerate(itertools.product(*axes)):
         if room is not None and index >= room:
             break
@@ -212,9 +214,33 @@ def _expand_group(
         for choice in combo:
             overrides.update(choice.overrides)
             label.update(choice.label)
-        scenario = _parse(base_raw, overrides, f"{source}: {where} ({name}) run {index}")
+        where_run = f"{source}: {where} ({name}) run {index}"
+        scenario = _parse_run(parsed, base_raw, overrides, where_run)
         runs.append(RunSpec(content_key(scenario), name, index, label, scenario))
     return runs
+
+
+def _parse_run(
+    parsed: dict[str, Scenario], base_raw: dict[str, Any], overrides: dict[str, Any], where: str
+) -> Scenario:
+    """:func:`_parse` of one run, reusing a run of the group that differs from it only in
+    ``name`` and an integer ``random_seed`` (a copy of it with those two set, validated): the
+    rest of the scenario, and so every check of it, is the same. A seed sweep then expands at
+    ~2 ms a run instead of ~7 ms (MAX_CAMPAIGN_RUNS)."""
+    seed = overrides.get("random_seed")
+    if seed is not None and type(seed) is not int:  # not the seed axis: checked in full
+        return _parse(base_raw, overrides, where)
+    rest = {k: v for k, v in overrides.items() if k not in ("name", "random_seed")}
+    key = json.dumps(rest, sort_keys=True, default=repr)
+    if key not in parsed:
+        parsed[key] = _parse(base_raw, overrides, where)
+        return parsed[key]
+    top = {"name": overrides["name"]} | ({} if seed is None else {"random_seed": seed})
+    scenario = dataclasses.replace(copy.deepcopy(parsed[key]), **top)
+    try:
+        return scenario.validate()
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 def _base_mapping(value: Any, source: str, base_dir: Path) -> dict[str, Any]:

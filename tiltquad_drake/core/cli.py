@@ -127,12 +127,16 @@ def summary_lines(name: str, metrics: dict[str, Any], keys: Sequence[str]) -> li
 
 
 def unhealthy_warning(prog: str, metrics: dict[str, Any]) -> str | None:
-    """The warning line of a run whose controller was not healthy (``controller_healthy``)."""
-    if metrics.get("controller_healthy", True):
-        return None
-    from tiltquad_drake.core.health import describe
+    """The warning line of a run whose controller or state estimator was not healthy
+    (``controller_healthy``, ``estimator_healthy``); both in one line when both failed."""
+    from tiltquad_drake.core.health import describe, describe_estimator
 
-    return f"{prog}: warning: the controller was not healthy: {describe(metrics)}"
+    parts = []
+    if not metrics.get("controller_healthy", True):
+        parts.append(f"the controller was not healthy: {describe(metrics)}")
+    if not metrics.get("estimator_healthy", True):
+        parts.append(f"the state estimator was not healthy: {describe_estimator(metrics)}")
+    return f"{prog}: warning: {'; '.join(parts)}" if parts else None
 
 
 def scenario_flags() -> dict[str, tuple[str, str, dict]]:
@@ -160,6 +164,7 @@ def apply_scenario_flags(scenario: Any, args: argparse.Namespace) -> None:
             target = getattr(target, name)
         setattr(target, leaf, value)
         target.validate()
+        scenario.section.validate()  # what the field means with the rest (--terminal-cost lqr)
 
 
 def simulate_parser(prog: str = "tiltquad simulate") -> argparse.ArgumentParser:

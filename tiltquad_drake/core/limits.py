@@ -17,9 +17,11 @@ from tiltquad_drake.core.validation import plain_number
 #: second (tilt, Ts = 25 ms), so an hour is ~100 MB of log, and takes minutes to hours of wall
 #: time depending on the solver.
 MAX_DURATION_S = 3600.0
-#: Most runs in one campaign (after expansion). Each run's scenario is kept in memory while the
-#: campaign is expanded (~10 kB each); 100 000 runs of 25 s take ~14 h on 2 workers.
-MAX_CAMPAIGN_RUNS = 100_000
+#: Most runs in one campaign (after expansion). Expanding checks each run's scenario as a file
+#: is checked, before anything runs (~7 ms a run here; ~2 ms for a run that varies only its
+#: seed), and keeps it in memory (~10 kB): 10 000 runs expand in 20–70 s (100 000 would take
+#: minutes before the first line of output).
+MAX_CAMPAIGN_RUNS = 10_000
 #: Most frames per second of a replay recording: a browser shows at most ~60–240.
 MAX_REPLAY_FPS = 240.0
 #: Live replay speed factors: below 1/100 a 25 s run plays for over 40 min.
@@ -27,6 +29,12 @@ REPLAY_SPEED_RANGE = (0.01, 100.0)
 #: Shortest controller period (s) of either vehicle: below it the number of control steps (each
 #: a Python discrete update and a logged sample) makes a run endless (25 s at 1 ms = 25 000).
 MIN_CONTROL_PERIOD_S = 1e-3
+#: Smallest ``simulator.max_step_size`` (s): ten integrator steps per period of the fastest
+#: discrete input a scenario may have (1 ms: MIN_CONTROL_PERIOD_S, the tilt IMU's 1 kHz bound),
+#: whose held values are all the plant sees, so a smaller step resolves nothing. The bound
+#: holds with and without error control (the step never exceeds it): the 25 s flight takes
+#: 250 000 steps at 1e-4 s (~2 min here), and at 1e-9 s would not leave t = 0 for days.
+MIN_STEP_SIZE_S = 1e-4
 
 
 def require_at_most(name: str, value: float, limit: float, why: str) -> float:

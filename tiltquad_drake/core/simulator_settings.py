@@ -22,6 +22,7 @@ from pydrake.systems.analysis import (
 )
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.limits import MIN_STEP_SIZE_S, require_at_least
 from tiltquad_drake.core.validation import require_positive
 
 #: The initial step-size target (s) of a new ``Simulator``'s integrator (Drake's default).
@@ -49,6 +50,11 @@ class SimulatorSettings:
                 f"integration_scheme must be one of {schemes}, got {self.integration_scheme!r}"
             )
         require_positive("max_step_size", self.max_step_size)
+        require_at_least(
+            "max_step_size", self.max_step_size, MIN_STEP_SIZE_S,
+            "smaller steps resolve no input of a scenario and make a run endless, "
+            "MIN_STEP_SIZE_S in tiltquad_drake/core/limits.py",
+        )  # fmt: skip
         require_positive("accuracy", self.accuracy)
         rate = self.target_realtime_rate
         if not (math.isfinite(rate) and rate >= 0):

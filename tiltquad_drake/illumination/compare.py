@@ -16,6 +16,7 @@ import numpy as np
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.interrupts import raise_if_interrupted
 from tiltquad_drake.core.io import write_json_atomic, write_text_atomic
+from tiltquad_drake.core.limits import require_duration
 from tiltquad_drake.core.output import RUN_LAYOUT, Layout, output_folder, runs_kept
 from tiltquad_drake.core.plotting import (
     LEGEND_FONTSIZE,
@@ -178,6 +179,8 @@ def compare_illumination(
     comparison (``Interrupted``), keeping the runs so far; ``out_dir`` is replaced as a whole.
     The optional outputs that could not be written are added to ``unwritten`` (what, why).
     """
+    if duration_s is not None:
+        require_duration("duration_s", duration_s)
     out_dir = pathlib.Path(out_dir)
     scenarios = [load_scenario(path, kind="illumination") for path in scenario_files]
     names = [s.name for s in scenarios]
@@ -258,6 +261,8 @@ def _main(argv: list[str] | None, prog: str) -> int:
     parser.add_argument("--quiet", action="store_true", help="no warnings")
     args = parser.parse_args(argv)
     try:
+        if args.duration is not None:
+            require_duration("--duration", args.duration)
         with warnings.catch_warnings():
             if args.quiet:
                 warnings.simplefilter("ignore")

@@ -72,6 +72,7 @@ CAMPAIGN_COLUMNS = CampaignColumns(
         "obstacle_binding_steps": ("m", "obstacle_binding_steps"),
         # Estimation mode ekf only (empty otherwise): the filter's consistency and accuracy.
         "nees_mean": ("m", "nees_mean"),
+        "estimator_healthy": ("m", "estimator_healthy"),
         "estimation_error_rms_position_m": ("m", "estimation_error_rms.position"),
         "estimation_error_rms_attitude_rad": ("m", "estimation_error_rms.attitude"),
         "fixes_rejected": ("m", "fixes_rejected"),

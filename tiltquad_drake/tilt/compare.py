@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 
 from tiltquad_drake.core.interrupts import raise_if_interrupted
 from tiltquad_drake.core.io import write_text_atomic
+from tiltquad_drake.core.limits import require_duration
 from tiltquad_drake.core.output import RUN_LAYOUT, Layout, output_folder, runs_kept
 from tiltquad_drake.core.plotting import axis_label, figure_grid, plot_actual, save_figures
 from tiltquad_drake.tilt import metrics
@@ -80,6 +81,8 @@ def compare_tilt(
     A run stopped by SIGINT/SIGTERM stops the comparison (``Interrupted``), keeping the runs
     so far; ``out_dir`` is replaced as a whole, so it never mixes two comparisons.
     """
+    if duration_s is not None:
+        require_duration("duration_s", duration_s)
     out_dir = Path(out_dir)
     scenarios = {name: load_scenario(name) for name in SCENARIOS}  # all checked before a run
     for scenario in scenarios.values():
@@ -151,6 +154,8 @@ def _main(argv: list[str] | None, prog: str) -> int:
     parser.add_argument("--duration", type=positive_float, help="shorten every run (s)")
     args = parser.parse_args(argv)
     try:
+        if args.duration is not None:
+            require_duration("--duration", args.duration)
         runs = compare_tilt(args.out, solver=args.solver, duration_s=args.duration)
     except ConfigError as exc:
         return fail(prog, str(exc))

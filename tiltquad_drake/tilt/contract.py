@@ -67,7 +67,8 @@ class TiltVehicle(Vehicle):
     player = "tiltquad_drake.tilt.scene.replay:play_live"
     commands = {"compare": "tiltquad_drake.tilt.compare:main"}
     summary_keys = (
-        "controller_healthy", "position_error_at_20s", "position_error_max_after_1s",
+        "controller_healthy", "estimator_healthy", "position_error_at_20s",
+        "position_error_max_after_1s",
         "position_error_final", "min_clearance", "solver_failures",
     )  # fmt: skip
     scenario_flags = {

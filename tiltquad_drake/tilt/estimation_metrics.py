@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from tiltquad_drake.core.health import estimator_health
 from tiltquad_drake.tilt.systems.ekf import INNOVATION_FIELDS
 from tiltquad_drake.tilt.systems.estimation_monitor import NEES_DIMENSIONS
 
@@ -48,6 +49,7 @@ def estimation_metrics(log: dict[str, np.ndarray]) -> dict[str, Any]:
     wind_error = log["estimated_force"] - log["disturbance_force"]
     last_s = t >= t[-1] - 1.0 + 1e-9
     nees = log["nees"]
+    fix_age_max = float(np.max(log["innovation_stats"][:, _FIX_AGE]))
     return {
         "estimation_error_rms": {k: float(np.sqrt(np.mean(v**2))) for k, v in norms.items()},
         "estimation_error_max": {k: float(np.max(v)) for k, v in norms.items()},
@@ -68,7 +70,15 @@ def estimation_metrics(log: dict[str, np.ndarray]) -> dict[str, Any]:
         "fixes_rejected": int(stats["fixes_rejected"]),
         "fixes_lost": int(stats["fixes_lost"]),
         "fix_nis_mean": float(stats["mean_fix_nis"]),
-        "fix_age_max_s": float(np.max(log["innovation_stats"][:, _FIX_AGE])),
+        "fix_age_max_s": fix_age_max,
+        # The rule of tiltquad_drake.core.health: fixes rejected, NEES, time without a fix.
+        **estimator_health(
+            int(stats["fixes_received"]),
+            int(stats["fixes_rejected"]),
+            float(np.mean(nees[:, 0])),
+            NEES_DIMENSIONS[0],
+            fix_age_max,
+        ),
         "estimated_force_final": np.mean(log["estimated_force"][last_s], axis=0).tolist(),
         # After FORCE_SETTLED_S: the largest |d̂ − d*| per axis (d* the force the model lacks,
         # wind and aerodynamic effects), and |d̂ − wind| per axis (N).

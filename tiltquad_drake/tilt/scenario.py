@@ -161,6 +161,7 @@ class TiltScenario:
             "tiltquad_drake/core/limits.py",
         )  # fmt: skip
         self._check_room()
+        self._check_terminal_cost()
         if abs(self.planner.sample_period_s - self.nmpc.sample_period_s) > 1e-12:
             raise ConfigError(
                 "planner.sample_period_s must equal nmpc.sample_period_s (the reference horizon "
@@ -169,12 +170,48 @@ class TiltScenario:
             )
         return self
 
+    def _check_terminal_cost(self) -> None:
+        """``nmpc.terminal_cost: lqr``: the Riccati equation the OCP solves for P (the same
+        function, with this vehicle) has a finite stabilising solution for these weights. It
+        is solved here (~1 ms) so that weights it cannot use are refused at load, not when the
+        diagram is built: all state weights 0, or weights whose squares overflow or underflow."""
+        if self.open_loop or self.nmpc.terminal_cost != "lqr":
+            return
+        from tiltquad_drake.tilt.control.model import PredictionModel
+        from tiltquad_drake.tilt.control.terminal_cost import lqr_terminal_weight
+
+        Q, R, _ = self.nmpc.quadratic_weights()
+        model = PredictionModel.from_params(self.vehicle, self.nmpc.quaternion_stabilization)
+        try:
+            lqr_terminal_weight(model, Q, R, self.nmpc.sample_period_s, self.vehicle.hover_wrench())
+        except ValueError as exc:
+            reason = str(exc).split(" (Failure at")[0].removeprefix("terminal_cost 'lqr': ")
+            raise ConfigError(
+                f"nmpc.terminal_cost 'lqr' finds no terminal weight P for nmpc.state_weights "
+                f"{plain_number(self.nmpc.state_weights)} and nmpc.input_weights "
+                f"{plain_number(self.nmpc.input_weights)}: {reason}; weight the states the "
+                "model moves (position, velocity, attitude, rates), or set terminal_cost: none"
+            ) from None
+
     def _check_room(self) -> None:
-        """The ceiling above the start and the waypoints; no waypoint in an obstacle."""
+        """The ceiling above the start and the waypoints; the start clear of the room's
+        obstacles (the shape the run stops on, as the run checks it); no waypoint in an
+        obstacle."""
         from tiltquad_drake.tilt.room import DEFAULT_ROOM
 
         ceiling = self.vehicle.ceiling_height_m
         start = self.initial_position_m or self.planner.waypoints_m[0]
+        shape = self.safety.shape(self.vehicle.arm_length_m, self.vehicle.rotor_radius_m)
+        clear = DEFAULT_ROOM.cylinder_clearance(
+            np.asarray(start, float), shape.radius_m, shape.half_height_m
+        )
+        if clear.distance_m <= 0:
+            where = "initial_position_m" if self.initial_position_m else "planner.waypoints_m[0]"
+            raise ConfigError(
+                f"{where} = {plain_number(list(map(float, start)))} (the start) is in collision "
+                f"with {clear.obstacle} (the {shape.name} shape, r = {plain_number(shape.radius_m)}"
+                f" m, clearance {clear.distance_m:.3f} m); start inside the free space of the room"
+            )
         points = [("initial_position_m", start)] if self.initial_position_m else []
         points += [(f"planner.waypoints_m[{i}]", w) for i, w in enumerate(self.planner.waypoints_m)]
         for where, point in points:

@@ -7,6 +7,7 @@ import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.validation import (
+    plain_number,
     require_choice,
     require_length,
     require_nonnegative,
@@ -17,6 +18,9 @@ SOLVERS = ("snopt", "ipopt", "rti")
 RTI_QP_SOLVERS = ("condensed", "osqp", "clarabel")
 INPUT_TARGETS = ("zero", "hover")
 TERMINAL_COSTS = ("none", "lqr")
+#: Largest weight with ``matlab_weight_semantics``: its square (the quadratic weight) is finite
+#: up to ~1.3e154; the shipped weights are at most 40.
+MAX_SQUARED_WEIGHT = 1e150
 
 
 @dataclasses.dataclass
@@ -123,6 +127,12 @@ class NmpcConfig:
             w = require_length(name, getattr(self, name), size)
             if np.any(w < 0):
                 raise ConfigError(f"{name} must be >= 0, got {list(w)}")
+            if self.matlab_weight_semantics and np.any(w > MAX_SQUARED_WEIGHT):
+                raise ConfigError(
+                    f"{name} must be <= {MAX_SQUARED_WEIGHT:g} (matlab_weight_semantics squares "
+                    f"each weight, and a larger one's square is not a finite number), got "
+                    f"{plain_number(w)}"
+                )
         lo = require_length("position_lower_m", self.position_lower_m, 3)
         hi = require_length("position_upper_m", self.position_upper_m, 3)
         if np.any(lo >= hi):
@@ -144,10 +154,18 @@ class NmpcConfig:
         return self
 
     def _validate_lqr(self) -> None:
-        """What the Riccati equation of ``terminal_cost: lqr`` needs to have a solution."""
-        if not np.all(np.asarray(self.input_weights, float) > 0):
+        """What the Riccati equation of ``terminal_cost: lqr`` needs to have a solution (the
+        equation itself is solved where the vehicle is known, ``TiltScenario.validate``)."""
+        _, R, _ = self.quadratic_weights()
+        if not np.all(R > 0):
+            squares = (
+                " (their squares, the quadratic weights, underflow to 0)"
+                if np.all(np.asarray(self.input_weights, float) > 0)
+                else ""
+            )
             raise ConfigError(
-                f"terminal_cost 'lqr' needs every input weight > 0, got {list(self.input_weights)}"
+                f"terminal_cost 'lqr' needs every input weight > 0{squares}, got "
+                f"{plain_number(self.input_weights)}"
             )
         if not self.quaternion_stabilization > 0:
             raise ConfigError(
@@ -159,8 +177,9 @@ class NmpcConfig:
     def quadratic_weights(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Diagonals of Q (13), R (6), Rd (6) as used in the quadratic cost."""
         p = 2 if self.matlab_weight_semantics else 1
-        return (
-            np.asarray(self.state_weights, float) ** p,
-            np.asarray(self.input_weights, float) ** p,
-            np.asarray(self.input_rate_weights, float) ** p,
-        )
+        with np.errstate(under="ignore"):  # a tiny weight's square is 0: _validate_lqr says so
+            return (
+                np.asarray(self.state_weights, float) ** p,
+                np.asarray(self.input_weights, float) ** p,
+                np.asarray(self.input_rate_weights, float) ** p,
+            )

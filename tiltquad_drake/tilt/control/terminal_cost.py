@@ -51,4 +51,6 @@ def lqr_terminal_weight(
             f"terminal_cost 'lqr': the Riccati equation of the hover model has no stabilising "
             f"solution ({str(exc).splitlines()[0]})"
         ) from None
+    if not np.all(np.isfinite(P)):
+        raise ValueError("terminal_cost 'lqr': the Riccati solution P is not finite")
     return 0.5 * (P + P.T)

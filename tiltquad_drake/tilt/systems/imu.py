@@ -34,6 +34,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.limits import require_at_most
 from tiltquad_drake.core.quaternion import rotation_matrix
 from tiltquad_drake.core.random_sequence import BLOCK, NormalSequence
 from tiltquad_drake.core.validation import require_length, require_nonnegative, require_positive
@@ -45,6 +46,12 @@ IMU_NOISE_STREAM = 2
 IMU_BIAS_STREAM = 3
 IMU_BIAS_INITIAL_STREAM = 4
 
+#: Highest IMU rate (Hz) a scenario may give: the filter steps in Python at every sample. Flight
+#: estimators predict at 100–400 Hz from IMUs sampled faster (PX4's EKF2 and ArduPilot's EKF3
+#: run at 100–400 Hz); 1 kHz is beyond them. The 25 s flight at 1 kHz is 25 000 filter steps
+#: (~19 s with the RTI back end here, ~11 s at the default 400 Hz); at 1 MHz a 2 s run would
+#: take about 11 h.
+MAX_IMU_RATE_HZ = 1000.0
 #: Standard gravity (m/s²) for datasheet figures given in g.
 STANDARD_GRAVITY = 9.80665
 _DEG = math.pi / 180.0
@@ -76,6 +83,11 @@ class ImuConfig:
 
     def validate(self) -> Self:
         require_positive("rate_hz", self.rate_hz)
+        require_at_most(
+            "rate_hz", self.rate_hz, MAX_IMU_RATE_HZ,
+            "the filter steps at every sample; flight estimators predict at 100–400 Hz, "
+            "MAX_IMU_RATE_HZ in tiltquad_drake/tilt/systems/imu.py",
+        )  # fmt: skip
         for name in (
             "gyro_noise_density",
             "accel_noise_density",
