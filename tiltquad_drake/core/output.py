@@ -123,8 +123,10 @@ def _check_inputs(
     real = _real(path)
     for given in inputs:
         source = _real(Path(given))
-        if source == real or (folder and _inside(source, real)):
-            where = "holds" if folder and source != real else "is"
+        both = os.path.exists(source) and os.path.exists(real)
+        same = source == real or (both and os.path.samefile(source, real))  # a hard link too
+        if same or (folder and _inside(source, real)):
+            where = "is" if same else "holds"
             named = "" if os.fspath(given) == os.fspath(path) else f" {str(given)!r},"
             raise ConfigError(
                 f"{flag} {str(path)!r} {where}{named} an input of this command; "
