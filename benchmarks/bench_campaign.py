@@ -14,7 +14,9 @@ per configuration, so nothing is skipped. Per configuration:
   ``other_load_cores``: that minus this benchmark's processes, i.e. cores taken by others;
 - ``distinct_workers``: how many worker processes executed runs.
 
-``load_average_before`` says how busy the machine was before each configuration.
+``load_average_before`` says how busy the machine was before each configuration. The figures
+go to ``benchmarks/records/campaign_throughput.json`` (``campaign_long.json`` with ``--long``;
+``record.py`` adds the command, machine, load and code).
 
 ``--long N`` instead runs one long campaign of N short runs (default 1000 runs of
 ``--long-duration`` 2 s: the default campaign's base scenario, RTI, Gaussian wind, one seed per
@@ -32,15 +34,14 @@ LocalCluster is; ``workers_recycled`` counts those restarts.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import tempfile
 import threading
 from pathlib import Path
 from typing import Any
 
 import psutil
+from record import begin, finish
 
 from tiltquad_drake.campaign import load_campaign, run_campaign
 from tiltquad_drake.campaign.execute import RECYCLE_RUNS, local_cluster
@@ -218,11 +219,20 @@ def main() -> None:
     p.add_argument("--long-duration", type=float, default=2.0, help="seconds per long-run run")
     p.add_argument("--recycle-runs", type=int, default=RECYCLE_RUNS,
                    help="long campaign: runs per worker between restarts (0: never)")  # fmt: skip
+    p.add_argument(
+        "--record",
+        default=None,
+        help="record name or path (campaign_throughput, or campaign_long with --long)",
+    )
+    p.add_argument("--no-record", action="store_true", help="print only")  # fmt: skip
     args = p.parse_args()
+    started = begin()
     if args.long is not None:
+        args.record = args.record or "campaign_long"
         report = long_campaign(args.long, args.long_duration, recycle_runs=args.recycle_runs)
-        print(json.dumps(report, indent=2))
+        finish(args, report, started)
         return
+    args.record = args.record or "campaign_throughput"
     campaign = load_campaign(args.campaign, limit=args.runs, duration_s=args.duration)
     counts = ([0] if args.serial else []) + [int(w) for w in args.workers.split(",")]
     results = [measure(campaign, n) for n in counts]
@@ -232,12 +242,11 @@ def main() -> None:
         "campaign": campaign.name,
         "runs_per_configuration": len(campaign.unique_keys()),
         "run_duration_s": campaign.runs[0].duration_s,
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
         "results": results,
     }
     if 1 in by_workers and 2 in by_workers:
         report["speedup_2_vs_1"] = round(by_workers[2] / by_workers[1], 3)
-    print(json.dumps(report, indent=2))
+    finish(args, report, started)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,8 @@ Each case runs in a fresh subprocess (its own JIT/cache loading):
   second what the integrator's 2.5 ms steps cost (the plant chain and the per-step checks).
 
 The targets: the filter ≤ 50 µs per IMU sample (median), the ``tilt_ekf`` run with
-``rti`` ≤ 4 s of wall time on this 2-core machine.
+``rti`` ≤ 4 s of wall time on a 2-core machine. The figures go to
+``benchmarks/records/ekf.json`` (``record.py``: with the command, machine, load and code).
 """
 
 import argparse
@@ -31,6 +32,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from record import add_record_arguments, begin, finish
 
 REPO = Path(__file__).resolve().parent.parent
 TARGETS = {"filter_step_us_median": 50.0, "ekf_run_simulation_wall_s": 4.0}
@@ -147,14 +149,15 @@ def main() -> None:
     parser.add_argument("--solver", default="rti")
     parser.add_argument("--duration", type=float, default=25.0)
     parser.add_argument("--one", choices=("filter", "runs"), help=argparse.SUPPRESS)
+    add_record_arguments(parser, "ekf")
     args = parser.parse_args()
     if args.one:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
         bench = bench_filter if args.one == "filter" else bench_runs
         print(json.dumps(bench(args.scenario, args.solver, args.duration)))
         return
+    started = begin()
     results = {"scenario": args.scenario, "solver": args.solver, "duration_s": args.duration}
-    load_before = os.getloadavg()[0]
     for case in ("filter", "runs"):
         command = [sys.executable, __file__, "--one", case, "--scenario", args.scenario,
                    "--solver", args.solver, "--duration", str(args.duration)]  # fmt: skip
@@ -172,12 +175,7 @@ def main() -> None:
     }
     for target in results["targets"].values():
         target["met"] = target["value"] <= target["limit"]
-    results["machine"] = {
-        "cpus": os.cpu_count(),
-        "load_average_1min_before": load_before,
-        "load_average_1min_after": os.getloadavg()[0],
-    }
-    print(json.dumps(results, indent=2))
+    finish(args, results, started)
 
 
 if __name__ == "__main__":

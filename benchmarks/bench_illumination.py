@@ -4,9 +4,10 @@
 Per mode (default horizon P = 20, M = 5, Ts = 0.05 s, whole 15 s run): QP solve time per step
 (Drake ``Solve`` wall time and OSQP's own run time), the whole controller step, iterations,
 closed-loop wall time; then every recorded QP replayed with termination checked at every
-iteration, warm (shifted previous plan) and cold (zeros), to see what the warm start buys;
+iteration, warm (the last plan, shifted) and cold (zeros), to see what the warm start buys;
 the first applied input against a 1e-9 solve (exact mode); the cost of one prediction model;
-peak memory. Target: median QP solve ≤ 0.5 ms.
+peak memory. Target: median QP solve ≤ 0.5 ms. The figures go to
+``benchmarks/records/illumination.json`` (``record.py``: with the command, machine and code).
 
     python benchmarks/bench_illumination.py [--modes exact none paper] [--duration S]
 """
@@ -18,8 +19,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import dataclasses  # noqa: E402
-import importlib.metadata  # noqa: E402
-import json  # noqa: E402
 import math  # noqa: E402
 import pathlib  # noqa: E402
 import resource  # noqa: E402
@@ -28,6 +27,7 @@ import tracemalloc  # noqa: E402
 import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
+from record import add_record_arguments, begin, finish  # noqa: E402
 
 from tiltquad_drake.core.simulation import make_simulator  # noqa: E402
 from tiltquad_drake.illumination.control.linear_model import ModelCache  # noqa: E402
@@ -156,17 +156,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--modes", nargs="+", default=["exact", "none", "paper"], choices=FILES)
     parser.add_argument("--duration", type=float, default=None, help="override the 15 s runs")
+    add_record_arguments(parser, "illumination")
     args = parser.parse_args()
-    load_start = os.getloadavg()[0]
+    started = begin()
     modes = {mode: bench_mode(mode, args.duration) for mode in args.modes}
     spec = load_scenario(ROOT / "diagrams" / "illumination_constrained.yaml").illumination
     result = {
-        "machine": {
-            "cpus": os.cpu_count(),
-            "load_avg_1min_start_end": [round(load_start, 2), round(os.getloadavg()[0], 2)],
-            "blas_threads": os.environ["OPENBLAS_NUM_THREADS"],
-        },
-        "drake": importlib.metadata.version("drake"),
         "horizon": {
             "P": spec.mpc.prediction_horizon,
             "M": spec.mpc.control_horizon,
@@ -179,7 +174,7 @@ def main() -> None:
         "target_qp_median_ms": 0.5,
         "target_met": all(m["qp_solve_ms"]["median"] <= 0.5 for m in modes.values()),
     }
-    print(json.dumps(result, indent=2))
+    finish(args, result, started)
 
 
 if __name__ == "__main__":

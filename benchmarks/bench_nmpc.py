@@ -8,6 +8,8 @@ The default scenario is ``tilt_physical``: the report's path, the physical airfr
 obstacle rows on. ``targets`` checks the speed targets of the obstacle-aware NMPC on this
 2-core machine: ``rti`` per-step median ≤ 0.35 ms and p95 ≤ 0.7 ms, ``snopt`` median ≤ 10 ms,
 the whole 25 s run with ``rti`` (build and simulate, in-process) ≤ 3 s.
+The figures go to ``benchmarks/records/nmpc.json`` (``--record``, ``--no-record``), with the
+command, machine, load and code they were measured on (``record.py``).
 
 Each back end runs in a fresh subprocess (so peak memory and JIT/cache loading are its own).
 Per controller step: the whole discrete update (reference read, warm start, solve, extraction)
@@ -27,6 +29,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from record import add_record_arguments, begin, finish
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIO = "tilt_physical"
@@ -110,10 +113,12 @@ def main() -> None:
     parser.add_argument("--solvers", nargs="+", default=["snopt", "ipopt", "rti"])
     parser.add_argument("--duration", type=float, default=25.0)
     parser.add_argument("--one", help=argparse.SUPPRESS)  # child mode
+    add_record_arguments(parser, "nmpc")
     args = parser.parse_args()
     if args.one:
         print(json.dumps(run_one(args.one, args.duration, args.scenario)))
         return
+    started = begin()
     results = {}
     for solver in args.solvers:
         out = subprocess.run(
@@ -145,8 +150,7 @@ def main() -> None:
             value = value[part]
         targets[f"{solver} {figure}"] = {"value": value, "limit": limit, "met": value <= limit}
     results["targets"] = targets
-    results["machine"] = {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}
-    print(json.dumps(results, indent=2))
+    finish(args, results, started)
 
 
 if __name__ == "__main__":

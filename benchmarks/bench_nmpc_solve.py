@@ -2,13 +2,15 @@
 
 The state sequence is made once, by a closed loop of SNOPT at a tight tolerance on the nominal
 model (the plan's x_1 is the next state). Each back end then solves at every state of it,
-warm-started from its own previous plan as the controller does, and through the LeafSystem
+warm-started from its own last plan as the controller does, and through the LeafSystem
 (whole update: port reads, solve, bookkeeping). Prints JSON: solve time (wall and CPU: the
 machine may be shared) and update time, median / p95 / max (ms); function evaluations;
 failures; the first input's deviation from the tight solve (N, N·m); peak memory (Python heap
 by tracemalloc, process RSS).
 
     python benchmarks/bench_nmpc_solve.py [--solvers snopt,ipopt] [--steps 150]
+
+The figures go to ``benchmarks/records/nmpc_solve.json`` (``record.py``).
 """
 
 from __future__ import annotations
@@ -18,13 +20,13 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # threaded BLAS spikes on tiny matrices
 
-import json  # noqa: E402
 import resource  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
 
 import numpy as np  # noqa: E402
 from pydrake.systems.analysis import Simulator  # noqa: E402
+from record import add_record_arguments, begin, finish  # noqa: E402
 
 from tiltquad_drake.tilt.control import nlp_solver  # noqa: E402
 from tiltquad_drake.tilt.control.config import NmpcConfig  # noqa: E402
@@ -54,7 +56,7 @@ def reference(step: int, horizon: int) -> np.ndarray:
 
 
 def state_sequence(steps: int) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
-    """States, previous inputs and tight-tolerance first inputs along the scenario."""
+    """States, last inputs and tight-tolerance first inputs along the scenario."""
     saved = dict(nlp_solver.SNOPT_OPTIONS)
     nlp_solver.SNOPT_OPTIONS.update(
         {"Major optimality tolerance": 1e-9, "Major feasibility tolerance": 1e-10}
@@ -67,15 +69,15 @@ def state_sequence(steps: int) -> tuple[list[np.ndarray], list[np.ndarray], np.n
     data = OcpData.from_config(NmpcConfig(), PARAMS)
     x0, u_prev = hover_state([2.0, 2.0, 1.5]), PARAMS.hover_wrench()
     warm = initial_plan(data, x0, u_prev)
-    states, previous, first = [], [], []
+    states, last_inputs, first = [], [], []
     for step in range(steps):
         r = solver.solve(x0, reference(step, data.horizon), u_prev, *warm)
         states.append(x0)
-        previous.append(u_prev)
+        last_inputs.append(u_prev)
         first.append(r.inputs[0])
         warm = shift_plan(r.inputs, r.states)
         x0, u_prev = r.states[1].copy(), r.inputs[0].copy()
-    return states, previous, np.array(first)
+    return states, last_inputs, np.array(first)
 
 
 def summary_ms(seconds: list[float]) -> dict[str, float]:
@@ -87,14 +89,14 @@ def summary_ms(seconds: list[float]) -> dict[str, float]:
     }
 
 
-def replay(name: str, states: list, previous: list) -> tuple[list, list, list, np.ndarray, int]:
+def replay(name: str, states: list, last_inputs: list) -> tuple[list, list, list, np.ndarray, int]:
     """Solve along the sequence: wall and CPU seconds, evaluations, first inputs, failures."""
     config = NmpcConfig(solver=name)
     solver = nlp_solver.NlpSolver(config, PARAMS)
     data = OcpData.from_config(config, PARAMS)
-    warm = initial_plan(data, states[0], previous[0])
+    warm = initial_plan(data, states[0], last_inputs[0])
     wall, cpu, evals, inputs, failures = [], [], [], [], 0
-    for step, (x0, u_prev) in enumerate(zip(states, previous, strict=True)):
+    for step, (x0, u_prev) in enumerate(zip(states, last_inputs, strict=True)):
         refs = reference(step, data.horizon)
         c0, w0 = time.process_time(), time.perf_counter()
         r = solver.solve(x0, refs, u_prev, *warm)
@@ -107,10 +109,10 @@ def replay(name: str, states: list, previous: list) -> tuple[list, list, list, n
     return wall, cpu, evals, np.array(inputs), failures
 
 
-def bench_solver(name: str, states: list, previous: list, first: np.ndarray) -> dict:
-    wall, cpu, evals, inputs, failures = replay(name, states, previous)
+def bench_solver(name: str, states: list, last_inputs: list, first: np.ndarray) -> dict:
+    wall, cpu, evals, inputs, failures = replay(name, states, last_inputs)
     tracemalloc.start()  # a second, short pass: tracemalloc slows allocation-heavy code ~3×
-    replay(name, states[:20], previous[:20])
+    replay(name, states[:20], last_inputs[:20])
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     err = np.abs(inputs - first)
@@ -149,23 +151,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--solvers", default="snopt,ipopt", help="comma-separated back ends")
     parser.add_argument("--steps", type=int, default=150, help="control steps (Ts = 25 ms)")
+    add_record_arguments(parser, "nmpc_solve")
     args = parser.parse_args()
+    started = begin()
     names = [s.strip() for s in args.solvers.split(",") if s.strip()]
     if args.steps < 2 or any(n not in ("snopt", "ipopt") for n in names):
         parser.error("--steps must be >= 2 and --solvers a list of snopt, ipopt")
     start = time.perf_counter()
-    states, previous, first = state_sequence(args.steps)
+    states, last_inputs, first = state_sequence(args.steps)
     report = {
         "steps": args.steps,
-        "blas_threads": os.environ["OPENBLAS_NUM_THREADS"],
-        "cpu_count": os.cpu_count(),
         "snopt_options": nlp_solver.SNOPT_OPTIONS,
         "ipopt_options": nlp_solver.IPOPT_OPTIONS,
-        "solvers": {name: bench_solver(name, states, previous, first) for name in names},
+        "solvers": {name: bench_solver(name, states, last_inputs, first) for name in names},
         "peak_rss_mib": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "wall_time_s": round(time.perf_counter() - start, 2),
     }
-    print(json.dumps(report, indent=2))
+    finish(args, report, started)
 
 
 if __name__ == "__main__":

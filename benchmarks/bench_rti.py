@@ -16,6 +16,8 @@ process should after building its diagram) leaves the collector only new objects
 ``load_average_*`` records how busy the machine was. Peak memory: a second, untimed pass of
 the loop (after setup) under tracemalloc. The solver needs no BLAS (numba loops);
 ``--blas-threads N`` sets OPENBLAS_NUM_THREADS before NumPy is imported, to check that.
+The figures go to ``benchmarks/records/rti.json`` (``--record NAME`` for another record;
+``record.py`` adds the command, machine, load and code).
 
 ``--obstacles reference|physical`` turns the OCP's obstacle rows on for that vehicle shape
 (``nmpc.obstacles``): the report's path then binds rows at the sill (and, for the physical
@@ -29,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 
 if __name__ == "__main__":  # must precede the NumPy import to take effect
     _pre = argparse.ArgumentParser(add_help=False)
@@ -39,14 +40,13 @@ if __name__ == "__main__":  # must precede the NumPy import to take effect
         os.environ["OPENBLAS_NUM_THREADS"] = str(_threads)
 
 import gc  # noqa: E402
-import json  # noqa: E402
-import platform  # noqa: E402
 import time  # noqa: E402
 import tracemalloc  # noqa: E402
 import warnings  # noqa: E402
 from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
+from record import add_record_arguments, begin, finish  # noqa: E402
 
 from tiltquad_drake.core.quaternion import rotation_matrix  # noqa: E402
 from tiltquad_drake.tilt.control.config import RTI_QP_SOLVERS, NmpcConfig  # noqa: E402
@@ -128,7 +128,7 @@ def fly(
         if res.success:
             U, X = shift_plan(res.inputs, res.states)
             u = res.inputs[0]
-        else:  # as the NMPC does: next input of the previous plan
+        else:  # as the NMPC does: next input of the last plan
             u = U[0]
             U, X = shift_plan(U, X)
         wind = rng.normal(0.0, NOISE_SIGMA_N, 3)  # world frame → body frame, added to f
@@ -171,18 +171,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--blas-threads", type=int, default=None, help="see module docstring")
     parser.add_argument("--no-gc-freeze", action="store_true", help="see module docstring")
     parser.add_argument("--obstacles", choices=("off", "reference", "physical"), default="off")
+    add_record_arguments(parser, "rti")
     args = parser.parse_args(argv)
+    started = begin(None if argv is None else [__file__, *argv])
     out: dict[str, object] = {
-        "machine": {
-            "cpus": os.cpu_count(),
-            "processor": platform.processor() or platform.machine(),
-            "python": platform.python_version(),
-            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
-            "load_average_before": [round(v, 2) for v in os.getloadavg()],
-        },
         "gc_freeze": not args.no_gc_freeze,
-        "command": "python benchmarks/bench_rti.py "
-        + " ".join(sys.argv[1:] if argv is None else argv),
         "steps": args.steps,
         "obstacles": args.obstacles,
         "results": {},
@@ -202,8 +195,7 @@ def main(argv: list[str] | None = None) -> int:
                 ),
             )
             out["results"][f"{sequence}/{backend}"] = run
-    out["machine"]["load_average_after"] = [round(v, 2) for v in os.getloadavg()]
-    print(json.dumps(out, indent=2))
+    finish(args, out, started)
     return 0
 
 

@@ -216,7 +216,7 @@ def rows_comparison(on: dict[str, np.ndarray], off: dict[str, np.ndarray]) -> di
         "tracking_errors_apart_at_m": _sampled(t, errors, (20.0, 25.0)),
         "after_last_binding": {},
     }
-    # Samples at least d after every earlier binding sample (and after the first one).
+    # Samples at least d after every binding sample before them (and after the first one).
     last_before = np.full(n, -np.inf)
     seen = -np.inf
     for k in range(n):
@@ -377,6 +377,24 @@ def illumination_log_figures(log: dict[str, np.ndarray]) -> dict[str, Any]:
     return {"spot_jerk_rms_after_1_5s": _rms_derivative(t[keep], rel[keep], 3)}
 
 
+PAPER_KINEMATICS = {"illumination.quadrotor.attitude_kinematics": "paper"}
+
+
+def _illumination_compare(logs: dict[str, dict[str, np.ndarray]]) -> dict[str, Any]:
+    """How far mode ``paper`` flies from mode ``none`` (their inactive rows change OSQP's
+    iterates only): positions apart at a few times and over the run."""
+    a, b = logs["illumination_paper_bounds"], logs["illumination_unconstrained"]
+    t = a["time"]
+    apart = np.linalg.norm(a["state"][:, [0, 2, 4]] - b["state"][:, [0, 2, 4]], axis=1)
+    return {
+        "paper_vs_none": {
+            "apart_max_m": float(np.max(apart)),
+            "apart_max_time_s": float(t[np.argmax(apart)]),
+            "apart_at_m": _sampled(t, apart, (2.0, 5.0, 10.0, 15.0)),
+        }
+    }
+
+
 def _layout_compare(logs: dict[str, dict[str, np.ndarray]]) -> dict[str, Any]:
     out = {}
     for label in logs:
@@ -430,8 +448,15 @@ SUITES: dict[str, Suite] = {
     "observer": Suite(_observer_cases()),
     "ekf": Suite(_ekf_cases(), _ekf_compare, ekf_log_figures),
     "illumination": Suite(
-        tuple(Case(n, n, None) for n in (*ILLUMINATION, "illumination_curved")),
-        log_figures=illumination_log_figures,
+        (
+            *(Case(n, n, None) for n in (*ILLUMINATION, "illumination_curved")),
+            *(
+                Case(f"{n}/paper_kinematics", n, None, PAPER_KINEMATICS)
+                for n in ("illumination_constrained", "illumination_unconstrained")
+            ),
+        ),  # fmt: skip
+        _illumination_compare,
+        illumination_log_figures,
     ),
     "paths": Suite(_paths_cases(), _paths_compare),
 }

@@ -16,6 +16,7 @@ import argparse
 import json
 import os
 import re
+import statistics
 import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -143,7 +144,7 @@ def mm(value_m: float | None) -> str:
     """A distance in mm: two decimals below 10 mm, one above."""
     if value_m is None:
         return "—"
-    return num(value_m, 2 if abs(value_m) < 0.001 else 1, 1000, "mm")
+    return num(value_m, 2 if abs(value_m) < 0.01 else 1, 1000, "mm")
 
 
 def run(records: Records, record: str, label: str) -> dict[str, Any]:
@@ -449,6 +450,442 @@ def _observer(records: Records) -> str:
     return table(header, rows)
 
 
+@block("ekf-runs", RESULTS, "scenarios_ekf")
+def _ekf_runs(records: Records) -> str:
+    rows = []
+    labels = [(f"`{n}`", f"{n}/{s}", s) for n in ("tilt_ekf", "tilt_wind_ekf", "tilt_ekf_dropout")
+              for s in ("rti", "snopt")]  # fmt: skip
+    labels += [
+        ("`tilt_ekf`, `latency_compensation: none`", "tilt_ekf/rti/latency_none", "rti"),
+        ("`tilt_nominal`, true state, no P", "tilt_nominal/truth/no_P", "rti"),
+        (
+            "`tilt_nominal`, true state, no P, observer on",
+            "tilt_nominal/truth/no_P/observer",
+            "rti",
+        ),
+        ("`tilt_wind`, true state, no P", "tilt_wind/truth/no_P", "rti"),
+        ("`tilt_wind`, true state, no P, observer on", "tilt_wind/truth/no_P/observer", "rti"),
+    ]
+    for label, key, solver in labels:
+        m = run(records, "scenarios_ekf", key)["metrics"]
+        ekf = "estimation_error_rms" in m
+        rms = m.get("estimation_error_rms", {})
+        rows.append([
+            label, solver, f"{yes(m['completed'])}, {_collision(m)}",
+            num(m["min_clearance"], 1, 100, "cm"), num(m["position_error_at_20s"], 2, 100, "cm"),
+            num(m["position_error_final"], 2, 100, "cm"),
+            f"{num(rms['position'], 2, 1000)} mm / {num(rms['attitude'], 2, 1000)} mrad"
+            if ekf else "—",
+            num(m["nees_mean"], 1) if ekf else "—",
+            f"{m['fixes_rejected']} / {m['fixes_lost']}" if ekf else "—",
+        ])  # fmt: skip
+    header = ["run (25 s, seed 0)", "back end", "completed, collision", "min clearance",
+              "error at 20 s", "final error", "estimation RMS position / attitude",
+              "NEES (dim 9)", "fixes rejected / lost"]  # fmt: skip
+    return table(header, rows)
+
+
+DEG = 57.29577951308232
+
+ILLUMINATION_RUNS = (
+    ("constrained (`exact`)", "illumination_constrained"),
+    ("paper bounds (`paper`)", "illumination_paper_bounds"),
+    ("unconstrained (`none`)", "illumination_unconstrained"),
+    ("curved road (`exact`, 30 s)", "illumination_curved"),
+)
+
+
+def _bound(value: float | None, digits: int, scale: float = 1.0) -> str:
+    return "—" if value is None else num(value, digits, scale)
+
+
+ILLUMINATION_ROWS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
+    ("u1 / u4 settling (s)", lambda m, g: f"{num(m['u1_settling_time'], 2)} / "
+                                          f"{num(m['u4_settling_time'], 2)}"),
+    ("control effort Σ‖u − u_hover‖² Δt", lambda m, g: num(m["control_effort"], 1)),
+    ("max height / bound (m)", lambda m, g: f"{num(m['max_height'], 2)} / "
+                                            f"{_bound(m['height_bound'], 2)}"),
+    ("min height margin to √(I0/E0)·cos^{3/2}(γ + α) (m)",
+     lambda m, g: num(m["height_margin_min"], 2)),
+    ("max pitch / bound (deg)", lambda m, g: f"{num(m['max_pitch'], 1, DEG)} / "
+                                             f"{_bound(m['pitch_bound'], 1, DEG)}"),
+    ("max roll (deg)", lambda m, g: num(m["max_roll"], 1, DEG)),
+    ("constraint violation (own mode, on the nonlinear plant)",
+     lambda m, g: num(m["constraint_violation_max"], 2)),
+    ("min illuminance on the lit footprint, E_edge (lx; E0 = 250)",
+     lambda m, g: num(m["illuminance_edge_min"], 1)),
+    ("min illuminance at the spot, on the axis (lx)", lambda m, g: num(m["illuminance_min"], 1)),
+    ("spot ahead of the car: min / max / final (m)",
+     lambda m, g: " / ".join(num(m[k], 2) for k in ("spot_ahead_min", "spot_ahead_max",
+                                                    "spot_ahead_final"))),
+    ("max spot–car distance (m)", lambda m, g: num(m["spot_distance_max"], 2)),
+    ("max far edge–car distance (m, ld_max = 20)", lambda m, g: num(m["spot_far_edge_max"], 2)),
+    ("spot speed relative to the car, RMS (m/s)", lambda m, g: num(m["spot_speed_rms"], 2)),
+    ("spot jerk relative to the car, RMS: whole run / after 1.5 s (m/s³)",
+     lambda m, g: f"{num(m['spot_jerk_rms'], 0)} / {num(g['spot_jerk_rms_after_1_5s'], 1)}"),
+    ("steps with a saturated rotor", lambda m, g: str(m["rotor_saturation_steps"])),
+    ("final yaw (deg)", lambda m, g: num(m["yaw_final"], 1, DEG)),
+    ("QP solve median / p95 (ms)", lambda m, g: f"{num(m['solve_time_ms']['median'], 2)} / "
+                                                f"{num(m['solve_time_ms']['p95'], 2)}"),
+)  # fmt: skip
+
+
+@block("illumination", RESULTS, "scenarios_illumination")
+def _illumination(records: Records) -> str:
+    runs = [run(records, "scenarios_illumination", key) for _, key in ILLUMINATION_RUNS]
+    rows = [[label] + [cell(r["metrics"], r["log"]) for r in runs]
+            for label, cell in ILLUMINATION_ROWS]  # fmt: skip
+    paper = {}
+    for _, key in ILLUMINATION_RUNS:
+        other = records["scenarios_illumination"]["figures"]["runs"].get(f"{key}/paper_kinematics")
+        paper[key] = "—" if other is None else num(other["metrics"]["control_effort"], 1)
+    rows.append(["control effort with `quadrotor.attitude_kinematics: paper`"]
+                + [paper[key] for _, key in ILLUMINATION_RUNS])  # fmt: skip
+    apart = records["scenarios_illumination"]["figures"]["comparisons"]["paper_vs_none"]
+    at = apart["apart_at_m"]
+    rows.append(["positions apart from `none`: largest (at) / at 2, 5, 15 s", "—",
+                 f"{cm(apart['apart_max_m'], True)} ({apart['apart_max_time_s']:.2f} s) / "
+                 + ", ".join(sci(at[t]) + " m" for t in ("2", "5", "15")), "—", "—"])  # fmt: skip
+    return table(["metric"] + [label for label, _ in ILLUMINATION_RUNS], rows)
+
+
+def _target(target: dict[str, Any] | None, unit: str) -> str:
+    if target is None:
+        return "—"
+    verdict = "met" if target["met"] else "**not met**"
+    return f"≤ {target['limit']:g} {unit}: {verdict}"
+
+
+@block("ekf-speed", RESULTS, "ekf")
+def _ekf_speed(records: Records) -> str:
+    f = records["ekf"]["figures"]
+    flt, runs, targets = f["filter"], f["runs"], f["targets"]
+
+    def us(stats: dict[str, float]) -> str:
+        return f"median {num(stats['median'], 1)} µs, p95 {num(stats['p95'], 1)} µs"
+
+    rows = [
+        [f"filter step per IMU sample (`ekf_math.step`, the inputs of "
+         f"{flt['filter_step_us']['samples']} samples of the flight replayed)",
+         us(flt["filter_step_us"]), _target(targets.get("filter_step_us_median"), "µs (median)")],
+        ["the same, at the samples where a fix arrives (re-propagating) / the others",
+         f"median {num(flt['filter_step_us_with_fix']['median'], 1)} µs / "
+         f"{num(flt['filter_step_us_without_fix']['median'], 1)} µs", "—"],
+        ["the whole `TiltQuadEkf` update in the closed loop (its inputs read: the IMU sample "
+         "evaluates the plant's wrench chain)", us(flt["ekf_update_in_loop_us"]), "—"],
+        [f"the whole {num(f['duration_s'], 0)} s `{f['scenario']}` simulation with "
+         f"`{f['solver']}`", num(runs["ekf"]["simulation_wall_s"], 2, unit="s"),
+         _target(targets.get("ekf_run_simulation_wall_s"), "s")],
+        ["the truth-fed run on the same 2.5 ms steps / on its default steps",
+         f"{num(runs['truth']['simulation_wall_s'], 2)} s / "
+         f"{num(runs['truth_default_integrator']['simulation_wall_s'], 2)} s", "—"],
+        ["per IMU sample: the sensors, filter and cancellation / the 2.5 ms integrator steps",
+         f"{num(runs['sensors_and_filter_us_per_imu_sample'], 0)} µs / "
+         f"{num(runs['integrator_steps_us_per_imu_sample'], 0)} µs", "—"],
+    ]  # fmt: skip
+    return table(["figure", "value", "target"], rows)
+
+
+def ms(value: float | None) -> str:
+    """A time in ms: two decimals below 10 ms, one below 100 ms, none above."""
+    if value is None:
+        return "—"
+    return num(value, 2 if value < 10 else 1 if value < 100 else 0, unit="ms")
+
+
+TARGET_NAMES = {
+    "controller_step_ms.median": "median (ms)",
+    "controller_step_ms.p95": "p95 (ms)",
+    "build_and_simulate_wall_s": "run (s)",
+}
+
+
+@block("nmpc-benchmark", RESULTS, "nmpc")
+def _nmpc_benchmark(records: Records) -> str:
+    f = records["nmpc"]["figures"]
+    rows = []
+    for solver in ("rti", "snopt", "ipopt"):
+        if solver not in f:
+            continue
+        r = f[solver]
+        step = r["controller_step_ms"]
+        verdict = (
+            "; ".join(
+                f"{TARGET_NAMES[name.split(' ', 1)[1]]} ≤ {t['limit']:g}: "
+                + ("met" if t["met"] else "**not met**")
+                for name, t in f["targets"].items()
+                if name.startswith(f"{solver} ")
+            )
+            or "(none)"
+        )
+        rows.append([
+            f"`{solver}`", ms(step["median"]), ms(step["p95"]),
+            f"{ms(step['max_after_first'])} / {ms(step['max'])}",
+            ms(r["solve_ms"]["median"]), num(r["build_and_simulate_wall_s"], 1, unit="s"),
+            num(r["peak_rss_mb"], 0, unit="MB"),
+            "yes" if r["tracking"]["completed"] else "no", verdict,
+        ])  # fmt: skip
+    scenario = next(f[s]["scenario"] for s in ("rti", "snopt", "ipopt") if s in f)
+    header = [f"back end (`{scenario}`)", "step median", "step p95",
+              "step max after the first / max", "solve median", "whole 25 s run", "peak RSS",
+              "completed", "targets"]  # fmt: skip
+    return table(header, rows)
+
+
+@block("rti-backends", RESULTS, "rti", "rti_obstacles_physical")
+def _rti_backends(records: Records) -> str:
+    rows = []
+    for record, rows_label in (("rti", ""), ("rti_obstacles_physical", ", physical rows")):
+        f = records[record]["figures"]
+        for key, r in f["results"].items():
+            sequence, backend = key.split("/")
+            paths = ", ".join(f"{k} {v}" for k, v in r["paths"].items() if v)
+            rows.append([
+                f"{sequence}{rows_label}", backend, ms(r["median_ms"]), ms(r["p95_ms"]),
+                ms(r["max_ms"]), paths, num(r["peak_memory_kib"], 0, unit="KiB"),
+            ])  # fmt: skip
+    header = ["sequence (1000 steps)", "QP back end", "solve median", "p95", "max",
+              "paths taken", "peak Python memory"]  # fmt: skip
+    return table(header, rows)
+
+
+@block("nmpc-solve", RESULTS, "nmpc_solve")
+def _nmpc_solve(records: Records) -> str:
+    f = records["nmpc_solve"]["figures"]
+    rows = []
+    for name, r in f["solvers"].items():
+        err = r["first_input_error"]
+        rows.append([
+            f"`{name}`", f"{ms(r['solve_ms']['median'])} / {ms(r['solve_ms']['p95'])}",
+            f"{ms(r['solve_cpu_ms']['median'])}", ms(r["first_solve_ms"]),
+            f"{num(r['evaluations']['median'], 0)} / {r['evaluations']['max']}",
+            str(r["failures"]), f"{sci(err['force_max_n'])} N, {sci(err['torque_max_nm'])} N·m",
+            f"{ms(r['update_ms']['median'])} / {ms(r['update_ms']['p95'])}",
+        ])  # fmt: skip
+    header = [f"back end ({f['steps']} open-loop steps)", "solve median / p95", "solve CPU median",
+              "first (cold) solve", "evaluations median / max", "failures",
+              "first input against the tight solve (max)", "whole update median / p95"]  # fmt: skip
+    return table(header, rows)
+
+
+@block("illumination-benchmark", RESULTS, "illumination")
+def _illumination_benchmark(records: Records) -> str:
+    f = records["illumination"]["figures"]
+    rows = []
+    for mode, r in f["modes"].items():
+        replay = r["warm_vs_cold_replay"]
+        rows.append([
+            f"`{mode}`", f"{ms(r['qp_solve_ms']['median'])} / {ms(r['qp_solve_ms']['p95'])}",
+            ms(r["osqp_run_ms"]["median"]), ms(r["controller_step_ms"]["median"]),
+            f"{num(replay['warm']['iterations_median'], 0)} / "
+            f"{num(replay['cold']['iterations_median'], 0)}",
+            num(r["closed_loop_wall_s"], 2, unit="s"),
+        ])  # fmt: skip
+    verdict = "met" if f["target_met"] else "**not met**"
+    header = ["mode", "QP solve median / p95", "OSQP's own run median", "controller step median",
+              "iterations warm / cold (median)", "closed loop, 15 s"]  # fmt: skip
+    return (
+        table(header, rows) + f"\n\nTarget: QP solve median ≤ {f['target_qp_median_ms']:g} ms in "
+        f"every mode: {verdict}. Peak RSS {num(f['peak_rss_mb'], 0)} MB."
+    )
+
+
+@block("ekf-detail", RESULTS, "scenarios_ekf")
+def _ekf_detail(records: Records) -> str:
+    rec = "scenarios_ekf"
+    ekf, wind = run(records, rec, "tilt_ekf/rti"), run(records, rec, "tilt_wind_ekf/rti")
+    gap_run, free = run(records, rec, "tilt_ekf_dropout/rti"), ekf
+    gap, m = gap_run["log"]["gap"], ekf["metrics"]
+    apart = records[rec]["figures"]["comparisons"]["dropout_vs_gap_free_apart_max_m_until_9s"]
+    err = wind["metrics"]["force_estimate_error_max_after_3s"]
+    growth = "growing monotonically" if gap["position_3sigma_monotonic"] else "not monotonic"
+    rows = [
+        ["`tilt_ekf`: largest position estimation error",
+         f"{mm(m['estimation_error_max']['position'])} at "
+         f"{ekf['log']['estimation_position_error_max_time_s']:.2f} s"],
+        ["`tilt_ekf`: largest attitude estimation error; after 1 s",
+         f"{num(m['estimation_error_max']['attitude'], 1, 1000)} mrad at "
+         f"{ekf['log']['estimation_attitude_error_max_time_s']:.3f} s; "
+         f"{num(ekf['log']['estimation_attitude_error_max_after_1s_rad'], 2, 1000)} mrad"],
+        ["`tilt_wind_ekf`: d̂ over the last second",
+         _vector(wind["metrics"]["estimated_force_final"], 3) + " N"],
+        ["`tilt_wind_ekf`: largest error of d̂ against the whole force the model lacks "
+         "(`true_force`), after 3 s, per axis", _vector(err, 3) + " N"],
+        ["`tilt_ekf_dropout`: position 3σ (largest axis) at the gap's start → largest in "
+         "[8.0, 8.5) s → one sample after it",
+         f"{mm(gap['position_3sigma_at_start_m'])} → {mm(gap['position_3sigma_max_m'])} → "
+         f"{mm(gap['position_3sigma_after_m'])} ({growth} in the gap)"],
+        ["`tilt_ekf_dropout`: largest estimation error in the gap (per axis); the run's largest",
+         f"{mm(gap['estimation_error_max_m'])}, "
+         f"{'inside' if gap['within_3sigma'] else '**outside**'} ±3σ on every axis; "
+         f"{mm(gap_run['metrics']['estimation_error_max']['position'])} at "
+         f"{gap_run['log']['estimation_position_error_max_time_s']:.2f} s"],
+        ["tracking error in the gap: `tilt_ekf_dropout` / `tilt_ekf`",
+         f"{cm(gap['tracking_error_max_m'], True)} / "
+         f"{cm(free['log']['gap']['tracking_error_max_m'], True)}"],
+        ["flown positions apart, `tilt_ekf_dropout` against `tilt_ekf`, up to 9 s", mm(apart)],
+    ]  # fmt: skip
+    return table(["figure (`rti`)", "value"], rows)
+
+
+@block("ekf-nees", RESULTS, "robustness_tilt_ekf_nees")
+def _ekf_nees(records: Records) -> str:
+    f = records["robustness_tilt_ekf_nees"]["figures"]
+    nees, summary = f["nees"], f["summary"]
+    rejected = [r["fixes_rejected"] for r in f["rows"] if "fixes_rejected" in r]
+    low, high = nees["interval_95"]
+    inside = "inside" if low <= nees["mean"] <= high else "**outside**"
+    rows = [[
+        f"{summary['successes']} of {summary['runs']}",
+        f"{num(nees['mean'], 2)} ({inside})",
+        f"[{num(low, 2)}, {num(high, 2)}]",
+        f"{num(nees['min'], 1)}–{num(nees['max'], 1)}",
+        f"{min(rejected)}–{max(rejected)}" if rejected else "—",
+    ]]  # fmt: skip
+    header = ["runs completed", f"navigation NEES (dim {nees['dimension']}), mean over the runs",
+              f"two-sided 95 % interval of a {nees['runs']}-run mean", "range of the runs",
+              "fixes rejected per run"]  # fmt: skip
+    return table(header, rows)
+
+
+TILT_GROUPS = (
+    ("noise_seeds", "Gaussian wind, 50 seeds (σ 0.2 N)"),
+    ("mismatch_grid_observer", "mismatch grid with the disturbance observer"),
+    ("mismatch_random", "random mismatch (mass ±20 %, inertia ±20 %, c_f ±10 %), observer on"),
+    ("wind_sweep", "constant wind, 1–5 N from 8 directions"),
+    ("initial_offsets", "initial offsets ±0.2 m per axis"),
+    ("sensor_noise", "sensor noise (3 levels, up to 2 cm / 0.02 rad)"),
+    ("mismatch_grid", "**apart:** mismatch grid without the observer"),
+)
+
+
+def _percent(k: int, n: int) -> str:
+    return f"{100.0 * k / n:.0f} %" if n else "—"
+
+
+def _median_max_cm(stats: dict[str, float] | None) -> str:
+    if stats is None:
+        return "—"
+    return f"{cm(stats['median'])} / {cm(stats['max'], True)}"
+
+
+@block("robustness-tilt", RESULTS, "robustness_tilt_robustness", "robustness_tilt_robustness_no_P")
+def _robustness_tilt(records: Records) -> str:
+    with_p = records["robustness_tilt_robustness"]["figures"]["groups"]
+    no_p = records["robustness_tilt_robustness_no_P"]["figures"]["groups"]
+    rows = []
+    for key, label in TILT_GROUPS:
+        g, h = with_p[key], no_p[key]
+        rows.append([
+            label, str(g["runs"]), f"{_percent(g['successes'], g['runs'])} "
+            f"({_percent(h['successes'], h['runs'])})",
+            f"{_median_max_cm(g.get('position_error_at_20s_m'))} "
+            f"({_median_max_cm(h.get('position_error_at_20s_m'))})",
+            cm(g["min_clearance_m"]["min"], True),
+            str(g["obstacle_slack_steps_after_1s"]["max"]),
+            ", ".join(g["failure_causes"]) or "none",
+        ])  # fmt: skip
+    header = ["group: with P (without P)", "runs", "success", "error at 20 s, median / max",
+              "min clearance", "most slack steps after 1 s in a run", "failures"]  # fmt: skip
+    return table(header, rows, "lrllllll")
+
+
+def _execution_rows(records: Records, names: tuple[str, ...]) -> list[list[str]]:
+    rows = []
+    for name in names:
+        f = records[name]["figures"]
+        s, ex = f["summary"], f["execution"]
+        low, high = s["success_rate_ci95"]
+        solve = s["solve_time_ms"]
+        rows.append([
+            f"`{' '.join(records[name]['command'][1:])}`",
+            f"{s['successes']} of {s['runs']} ({num(100 * low, 1)}–{num(100 * high, 1)} %)",
+            ", ".join(f"{k}: {v}" for k, v in s["failures_by_cause"].items()) or "none",
+            f"{ms(solve['median_of_run_medians'])} / {ms(solve['median_of_run_p95'])} / "
+            f"{ms(solve['max_of_run_p95'])} / {ms(solve['max'])}",
+            f"{num(ex['wall_time_s'], 0)} s on {ex['workers']} workers "
+            f"({num(ex['runs_per_minute'], 1)} runs/min)",
+        ])  # fmt: skip
+    return rows
+
+
+@block("robustness-tilt-summary", RESULTS, "robustness_tilt_robustness",
+       "robustness_tilt_robustness_no_P")  # fmt: skip
+def _robustness_tilt_summary(records: Records) -> str:
+    rows = _execution_rows(
+        records, ("robustness_tilt_robustness", "robustness_tilt_robustness_no_P")
+    )
+    header = ["campaign", "successes (95 % CI)", "failures by cause",
+              "solve: median of run medians / of run p95 / worst run p95 / worst",
+              "wall time"]  # fmt: skip
+    return table(header, rows)
+
+
+@block("robustness-illumination", RESULTS, "robustness_illumination")
+def _robustness_illumination(records: Records) -> str:
+    f = records["robustness_illumination"]["figures"]
+    rows_ = f["rows"]
+    constrained = [r for r in rows_ if r.get("mode") == "exact"]
+    others = [r for r in rows_ if r.get("mode") != "exact"]
+
+    def low(rs: list[dict[str, Any]], key: str) -> str:
+        values = [r[key] for r in rs if key in r]
+        return num(min(values), 1) if values else "—"
+
+    def high(rs: list[dict[str, Any]], key: str, digits: int = 3) -> str:
+        values = [r[key] for r in rs if key in r]
+        return num(max(values), digits) if values else "—"
+
+    final = [r["position_error_final_m"] for r in rows_ if "position_error_final_m" in r]
+    rows = [[
+        f"{f['summary']['successes']} of {f['summary']['runs']}",
+        f"{len(constrained)}: {low(constrained, 'illuminance_edge_min_lx')} lx / "
+        f"{high(constrained, 'illumination_violation_max')}",
+        f"{len(others)}: {low(others, 'illuminance_edge_min_lx')} lx "
+        f"({low(others, 'illuminance_min_lx')} lx at the spot)",
+        str(sum(r.get("rotor_saturation_steps", 0) for r in rows_)),
+        f"{num(1000 * statistics.median(final), 1)} / {num(1000 * max(final), 1)} mm",
+    ]]  # fmt: skip
+    header = ["runs succeeded", "constrained runs (`exact`): worst footprint E_edge / "
+              "largest violation", "the others (`paper`, `none`): worst E_edge",
+              "steps with a saturated rotor", "final tracking error median / max"]  # fmt: skip
+    return table(header, rows)
+
+
+@block("throughput", RESULTS, "campaign_throughput")
+def _throughput(records: Records) -> str:
+    f = records["campaign_throughput"]["figures"]
+    rows = []
+    base = None
+    for r in f["results"]:
+        rate = r["runs_per_minute"]
+        base = rate if r["workers"] == 1 else base
+        speedup = f" (× {rate / base:.2f})" if base and r["workers"] > 1 else ""
+        rows.append([
+            str(r["workers"]), f"{num(rate, 1)}{speedup}", num(r["mean_run_time_s"], 2, unit="s"),
+            num(r["concurrency"], 2), ", ".join(num(u, 2) for u in r["worker_cpu_utilisation"]),
+            num(r["load_average_before"][0], 2), num(r["other_load_cores"], 2),
+        ])  # fmt: skip
+    header = ["workers", "runs/min", "mean run", "concurrency", "worker CPU utilisation",
+              "load before", "others' load (cores)"]  # fmt: skip
+    return table(header, rows, "rrrrlrr")
+
+
+@block("campaign-long", RESULTS, "campaign_long")
+def _campaign_long(records: Records) -> str:
+    f = records["campaign_long"]["figures"]
+    start, end = f["worker_rss_mb_start"], f["worker_rss_mb_end"]
+    rows = [[
+        f"{f['runs']} runs of {num(f['run_duration_s'], 0)} s on {f['workers']} workers",
+        num(f["runs_per_minute"], 0), str(f["workers_recycled"]), str(f["crashes"]),
+        " / ".join(num(v, 1) for v in start) + " MB", " / ".join(num(v, 1) for v in end) + " MB",
+        " / ".join(num(v, 0) for v in f["worker_rss_growth_mb"]) + " MB",
+    ]]  # fmt: skip
+    header = ["campaign", "runs/min", "worker restarts", "crashes", "worker RSS at the start",
+              "at the end", "growth"]  # fmt: skip
+    return table(header, rows)
+
+
 # ---------------------------------------------------------------------------------------------
 # Rendering and rewriting
 
@@ -508,6 +945,8 @@ def differences(
         for name, body in blocks_in(text).items():
             if name not in blocks or blocks[name].file != file:
                 out.append(f"{file}: {name} (no such generated block for this file)")
+            elif missing := [r for r in blocks[name].records if r not in records]:
+                out.append(f"{file}: {name} (no record {', '.join(missing)})")
             elif body != render(name, records, blocks):
                 out.append(f"{file}: {name}")
     for spec in blocks.values():
@@ -545,12 +984,16 @@ def main(argv: list[str] | None = None) -> int:
         return 1 if diff else 0
     for file, text in files.items():
         found = blocks_in(text)
-        bodies = {n: render(n, records) for n in found if n in BLOCKS}
+        bodies = {
+            n: render(n, records)
+            for n in found
+            if n in BLOCKS and all(r in records for r in BLOCKS[n].records)
+        }
         new = rewrite(text, bodies)
         if new != text:
             _write_atomic(REPO / file, new)
             print(f"rewrote {file}: {', '.join(n for n in bodies if bodies[n] != found[n])}")
-    missing = [d for d in differences(read_files(), records) if "missing" in d]
+    missing = [d for d in differences(read_files(), records) if d.endswith(")")]
     for line in missing:
         print(f"not written: {line}", file=sys.stderr)
     return 1 if missing else 0

@@ -120,6 +120,10 @@ def test_missing_markers_and_unknown_blocks_are_named() -> None:
     ]
     with pytest.raises(KeyError, match="no record demo"):
         report.render("demo", {}, blocks)
+    assert report.differences({"DEMO.md": page}, {}, blocks) == [
+        "DEMO.md: demo (no record demo)",
+        "DEMO.md: other (no such generated block for this file)",
+    ]
 
 
 def _perturbed(value: object) -> object:
