@@ -654,3 +654,195 @@ def test_class4_the_shipped_dropout_scenario_stays_healthy(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["estimator_healthy"] is True and metrics["completed"]
     assert 0.5 <= metrics["fix_age_max_s"] < 0.6 and metrics["fixes_rejected_fraction"] < 0.01
+
+
+# ---------------------------------------------------------------------------------------------
+# Class 5: the scheduler address is only a network peer
+# ---------------------------------------------------------------------------------------------
+
+LOOPBACK = "127.0.0.1"  # every server of these tests listens here, and nothing else is dialled
+
+
+class Peer:
+    """A TCP server on 127.0.0.1 that sends ``payload`` to each connection it accepts, then
+    closes it at once (``close``) or keeps it open, silent, until the server stops."""
+
+    def __init__(self, payload: bytes = b"", close: bool = False) -> None:
+        import socket
+        import threading
+
+        self.payload, self.close = payload, close
+        self.server = socket.create_server((LOOPBACK, 0))
+        self.port = self.server.getsockname()[1]
+        self.address = f"tcp://{LOOPBACK}:{self.port}"
+        self.held: list = []
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self) -> None:
+        while True:
+            try:
+                conn, _ = self.server.accept()
+            except OSError:  # the server socket was closed: stop
+                return
+            if self.payload:
+                conn.sendall(self.payload)
+            if self.close:
+                conn.close()
+            else:
+                self.held.append(conn)
+
+    def __enter__(self) -> Peer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import contextlib
+        import socket
+
+        with contextlib.suppress(OSError):  # wakes the blocked accept() (close alone does not)
+            self.server.shutdown(socket.SHUT_RDWR)
+        self.server.close()
+        self.thread.join(timeout=5)
+        for conn in self.held:
+            conn.close()
+
+
+def _frames(*frames: bytes, total: int | None = None) -> bytes:
+    """Dask's TCP framing of ``frames``: total length, frame count, lengths, frames."""
+    import struct
+
+    body = struct.pack(f"<Q{len(frames)}Q", len(frames), *map(len, frames)) + b"".join(frames)
+    return struct.pack("<Q", len(body) if total is None else total) + body
+
+
+SPEAKS_FIRST = {
+    "SSH banner": (b"SSH-2.0-OpenSSH_9.6p1 Ubuntu-3ubuntu13\r\n",
+                   "it speaks another protocol: its first bytes are b'SSH-2.0-'"),
+    "junk announcing 2.8 EiB": (b"\xff" * 64, "it speaks another protocol"),
+    "a frame count of 10**9": (_frames(b"x" * 16).replace(b"\x01\0", b"\0\xca\x9a;", 1),
+                               "it speaks another protocol"),
+    "framed, not msgpack": (_frames(b"\xc1\xc1\xc1\xc1"), "its first message is not a Dask"),
+    "framed msgpack list": (_frames(b"\x93\x01\x02\x03"), "its first message is not a Dask"),
+    "an HTTP server": (b"HTTP/1.1 400 Bad Request\r\n\r\n", "b'HTTP/1.1'"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("payload, reason", SPEAKS_FIRST.values(), ids=SPEAKS_FIRST.keys())
+def test_class5_a_peer_that_speaks_first_is_not_a_scheduler(payload, reason):
+    """Class 5: a server that speaks first but not Dask (an SSH banner, junk whose first 8
+    bytes announce 2.8 EiB, a frame count of 10⁹, frames that are no handshake) is refused from
+    its first message, parsed here, before the Dask client reads it (which raised "allocate
+    2.82 EiB", struct.error or "Maximum allowed dimension")."""
+    from tiltquad_drake.campaign.execute import SchedulerUnavailableError, probe_scheduler
+
+    with Peer(payload) as peer, pytest.raises(SchedulerUnavailableError) as info:
+        probe_scheduler(peer.address, timeout_s=5.0)
+    message = short_error(info)
+    assert message.startswith(f"no Dask scheduler answers at {peer.address} (connected, but ")
+    assert reason in message
+
+
+@pytest.mark.parametrize(
+    "peer, reason",
+    [
+        ({"payload": b""}, "connected, but no Dask handshake within 0.5 s"),
+        ({"payload": b"", "close": True}, "the peer closed the connection without a Dask"),
+        ({"payload": b"abc", "close": True}, "it sent b'abc' and closed: not a Dask handshake"),
+    ],
+    ids=["accepts and stays silent", "accepts and closes", "three bytes and closes"],
+)
+def test_class5_silent_and_closing_peers(peer, reason):
+    """Class 5: a server that accepts and says nothing is refused after the probe's timeout
+    (its handshake would hang the client); one that closes at once, or after a few bytes, at
+    once. Each message says what happened."""
+    from tiltquad_drake.campaign.execute import SchedulerUnavailableError, probe_scheduler
+
+    with Peer(**peer) as server, pytest.raises(SchedulerUnavailableError) as info:
+        probe_scheduler(server.address, timeout_s=0.5)
+    assert reason in short_error(info)
+
+
+def test_class5_refused_and_unreachable_are_not_called_connected(monkeypatch):
+    """Class 5: a closed port is "Connection refused"; a connect that times out (simulated: no
+    packet leaves this machine) is "no answer within 3 s", never "connected, but no Dask
+    handshake" as for tcp://10.255.255.1:8786, which never connected."""
+    import socket
+
+    from tiltquad_drake.campaign import execute
+
+    with Peer() as peer:
+        closed = peer.port
+    with pytest.raises(execute.SchedulerUnavailableError, match=r"\(Connection refused\)"):
+        execute.probe_scheduler(f"tcp://{LOOPBACK}:{closed}")
+    dialled = []
+
+    def times_out(address, timeout=None, **kwargs):
+        dialled.append(address)
+        raise TimeoutError("timed out")
+
+    monkeypatch.setattr(socket, "create_connection", times_out)
+    with pytest.raises(execute.SchedulerUnavailableError) as info:
+        execute.probe_scheduler("tcp://10.255.255.1:8786")
+    message = short_error(info)
+    assert "(no answer within 3 s)" in message and "connected" not in message
+    assert dialled == [("10.255.255.1", 8786)]
+
+
+@pytest.mark.parametrize(
+    "address, pattern",
+    [
+        ("tls://127.0.0.1:8786", r"tls:// scheduler addresses are not supported \(a TLS scheduler"),
+        ("TLS://127.0.0.1:8786", r"is not a scheduler address: expected tcp://HOST:PORT"),
+        ("ws://127.0.0.1:8786", r"is not a scheduler address"),
+        ("tcp://127.0.0.1:70000", r"with PORT in 1\.\.65535"),
+        ("tcp://127.0.0.1:8786/x", r"is not a scheduler address"),
+    ],
+)
+def test_class5_tls_and_other_schemes_are_refused_with_a_reason(address, pattern, monkeypatch):
+    """Class 5: ``tls://`` (documented as accepted, then a TypeError "TLS expects a
+    ssl_context") is refused with its reason, as are other schemes and malformed addresses,
+    without dialling anything."""
+    import socket
+
+    from tiltquad_drake.campaign.execute import SchedulerUnavailableError, probe_scheduler
+
+    monkeypatch.setattr(socket, "create_connection", lambda *a, **k: pytest.fail("dialled"))
+    with pytest.raises(SchedulerUnavailableError, match=pattern) as info:
+        probe_scheduler(address)
+    short_error(info)
+
+
+@pytest.mark.parametrize(
+    "payload", [SPEAKS_FIRST["SSH banner"][0], b"\xff" * 64], ids=["SSH banner", "junk"]
+)
+def test_class5_the_campaign_command_gives_one_line_and_writes_nothing(payload, tmp_path):
+    """Class 5: ``tiltquad campaign --scheduler`` at a peer that is not Dask: one line, exit 2,
+    no traceback, nothing written; ``tls://`` the same."""
+    path = tmp_path / "c.yaml"
+    path.write_text(TINY)
+    out = tmp_path / "out"
+    with Peer(payload) as peer:
+        line = one_line(tiltquad("campaign", str(path), "--scheduler", peer.address, "--out",
+                                 str(out)))  # fmt: skip
+    assert line.startswith(f"tiltquad campaign: error: no Dask scheduler answers at {peer.address}")
+    line = one_line(tiltquad("campaign", str(path), "--scheduler", "tls://127.0.0.1:8786",
+                             "--out", str(out)))  # fmt: skip
+    assert "tls:// scheduler addresses are not supported" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml"]
+
+
+def test_class5_a_real_scheduler_passes_the_probe():
+    """Class 5: the handshake a real ``dask scheduler`` (on 127.0.0.1) sends passes the probe,
+    which reads nothing but that first message."""
+    pytest.importorskip("distributed")
+    sys.path.insert(0, str(REPO / "tests" / "campaign"))
+    from dask_cluster import Cluster
+
+    from tiltquad_drake.campaign.execute import probe_scheduler
+
+    cluster = Cluster(workers=0)
+    try:
+        cluster.start_scheduler()
+        assert probe_scheduler(cluster.address) == cluster.address
+    finally:
+        cluster.stop()

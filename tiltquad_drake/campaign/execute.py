@@ -16,12 +16,14 @@ task that killed its workers ``distributed.scheduler.allowed-failures`` times) i
 ``failed`` with its error, type and seed; the campaign goes on.
 
 Cluster faults: a worker process that dies mid-run loses nothing (the scheduler runs its task
-again elsewhere, and the run is stored once, when its result arrives). A scheduler address that
-is malformed or where nothing listens fails in well under :data:`CONNECT_TIMEOUT_S` with
-:class:`SchedulerUnavailableError` and writes nothing. A scheduler lost mid-campaign raises
-:class:`SchedulerLostError` as soon as the client notices: the runs in flight are not stored (not
-as failures either), so running the same campaign against a new scheduler resumes exactly
-with the runs that are missing.
+again elsewhere, and the run is stored once, when its result arrives). The scheduler address is
+a network peer, checked before the Dask client reads a byte from it (:func:`probe_scheduler`):
+an address that is malformed or ``tls://``, where nothing listens, that does not answer, or
+whose first message is not a Dask handshake (an SSH server's banner, junk) fails within
+:data:`CONNECT_TIMEOUT_S` with :class:`SchedulerUnavailableError` and writes nothing. A
+scheduler lost mid-campaign raises :class:`SchedulerLostError` as soon as the client notices:
+the runs in flight are not stored (not as failures either), so running the same campaign
+against a new scheduler resumes exactly with the runs that are missing.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from tiltquad_drake.campaign.store import RunStore, campaign_layout
 from tiltquad_drake.campaign.worker_watch import WorkerWatch
 from tiltquad_drake.core.interrupts import interrupts_blocked
 from tiltquad_drake.core.output import claim_folder
+from tiltquad_drake.core.validation import plain_number
 
 #: progress(done, total, record): called once before the first run (record None) and after each.
 Progress = Callable[[int, int, dict[str, Any] | None], None]
@@ -60,9 +63,17 @@ RECYCLE_RUNS = 100
 #: cluster without any worker (s). A judgement: a fresh worker imports pydrake and the
 #: simulation modules in 2–4 s here.
 RESTART_TIMEOUT_S = 60.0
-#: ``[tcp://|tls://]HOST:PORT``, the scheduler addresses a campaign accepts.
-ADDRESS = re.compile(r"^(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9a-fA-F:]+\]|[^\s:/\[\]]+):"
-                     r"(?P<port>[0-9]{1,5})/?$")  # fmt: skip
+#: ``[tcp://]HOST:PORT``, the scheduler addresses a campaign accepts; ``tls://`` is recognised
+#: only to be refused with its reason (a TLS scheduler needs certificates this command does not
+#: take).
+ADDRESS = re.compile(r"(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9a-fA-F:]+\]|[^\s:/\[\]]+):"
+                     r"(?P<port>[0-9]{1,5})/?")  # fmt: skip
+#: Largest first message read from a scheduler (bytes): Dask's handshake is ~60 bytes (an
+#: 8-byte length, a frame count and length, a msgpack mapping of compression, python and
+#: pickle-protocol), so a peer announcing more is not one.
+MAX_HANDSHAKE_BYTES = 4096
+#: The keys of the mapping a Dask server sends first (``Comm.handshake_info``).
+HANDSHAKE_KEYS = frozenset({"compression", "python", "pickle-protocol"})
 
 
 class SchedulerUnavailableError(ConnectionError):
@@ -79,39 +90,107 @@ class WorkersLostError(ConnectionError):
 
 
 def check_scheduler_address(address: str) -> tuple[str, str, int]:
-    """(scheme, host, port) of a scheduler address, or :class:`SchedulerUnavailableError`."""
-    match = ADDRESS.match(address.strip())
+    """(scheme, host, port) of a scheduler address, or :class:`SchedulerUnavailableError`
+    (malformed, or ``tls://``)."""
+    match = ADDRESS.fullmatch(address.strip())
     port = int(match["port"]) if match else 0
+    shown = plain_number(address)
     if match is None or not 1 <= port <= 65535:
         raise SchedulerUnavailableError(
-            f"--scheduler {address!r} is not a scheduler address: expected tcp://HOST:PORT "
+            f"--scheduler {shown} is not a scheduler address: expected tcp://HOST:PORT "
             "with PORT in 1..65535"
         )
-    return match["scheme"] or "tcp", match["host"].strip("[]"), port
+    if match["scheme"] == "tls":
+        raise SchedulerUnavailableError(
+            f"--scheduler {shown}: tls:// scheduler addresses are not supported (a TLS "
+            "scheduler needs certificate files, which this command does not take); use "
+            "tcp://HOST:PORT on a trusted network or through an SSH tunnel"
+        )
+    return "tcp", match["host"].strip("[]"), port
 
 
 def probe_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> str:
-    """Check that something listens at ``address`` (one TCP connect, at most ``timeout_s``);
-    return it as ``scheme://host:port``, or raise :class:`SchedulerUnavailableError`."""
+    """Check that a Dask server answers at ``address``: one TCP connect, then its first message
+    read and parsed here, at most ``timeout_s`` for each (a Dask server sends its handshake as
+    soon as it accepts). Return the address as ``tcp://host:port``, or raise
+    :class:`SchedulerUnavailableError` saying what answered: nothing (refused, or no answer
+    within the time), silence, a closed connection, or bytes that are no Dask handshake (the
+    client would read them as frame lengths and fail with a traceback, or hang)."""
     scheme, host, port = check_scheduler_address(address)
-    try:
-        with socket.create_connection((host, port), timeout=timeout_s) as probe:
-            # A Dask server writes its handshake as soon as it accepts a connection; something
-            # that stays silent is not a scheduler (and would hang the client's own handshake).
-            if scheme == "tcp" and not probe.recv(1):
-                raise ConnectionResetError("closed the connection")
-    except OSError as exc:
-        reason = (
-            f"connected, but no Dask handshake within {timeout_s:g} s"
-            if isinstance(exc, TimeoutError)
-            else (exc.strerror or str(exc))
-        )
-        raise SchedulerUnavailableError(
-            f"no Dask scheduler answers at {address} ({reason}); start one with "
-            "'dask scheduler' or omit --scheduler to use a local cluster"
-        ) from None
     host_text = f"[{host}]" if ":" in host else host
-    return f"{scheme}://{host_text}:{port}"
+    where = f"{scheme}://{host_text}:{port}"
+    try:
+        probe = socket.create_connection((host, port), timeout=timeout_s)
+    except TimeoutError:
+        raise _unavailable(where, f"no answer within {timeout_s:g} s") from None
+    except OSError as exc:
+        raise _unavailable(where, exc.strerror or str(exc)) from None
+    with probe:
+        try:
+            problem = _handshake_problem(probe, timeout_s)
+        except TimeoutError:
+            problem = f"connected, but no Dask handshake within {timeout_s:g} s"
+        except OSError as exc:
+            problem = f"connected, then {exc.strerror or exc}"
+    if problem:
+        raise _unavailable(where, problem)
+    return where
+
+
+def _unavailable(where: str, reason: str) -> SchedulerUnavailableError:
+    return SchedulerUnavailableError(
+        f"no Dask scheduler answers at {where} ({reason}); start one with 'dask scheduler' or "
+        "omit --scheduler to use a local cluster"
+    )
+
+
+def _handshake_problem(probe: socket.socket, timeout_s: float) -> str | None:
+    """What is wrong with the first message of the peer on ``probe`` as a Dask handshake (None
+    if it is one): Dask's TCP framing (an 8-byte little-endian length, then a frame count and
+    the frames' lengths) around a msgpack mapping with :data:`HANDSHAKE_KEYS`."""
+    deadline = time.monotonic() + timeout_s
+    head = _read_exactly(probe, 8, deadline)
+    if not head:
+        return "connected, but the peer closed the connection without a Dask handshake"
+    if len(head) < 8:
+        return f"connected, but it sent {head!r} and closed: not a Dask handshake"
+    other = f"connected, but it speaks another protocol: its first bytes are {head[:8]!r}"
+    total = int.from_bytes(head, "little")
+    if not 16 <= total <= MAX_HANDSHAKE_BYTES:
+        return other
+    body = _read_exactly(probe, total, deadline)
+    frames = len(body) >= 8 and int.from_bytes(body[:8], "little")
+    if len(body) < total or not 1 <= frames <= (total - 8) // 8:
+        return other
+    lengths = [int.from_bytes(body[8 + 8 * i : 16 + 8 * i], "little") for i in range(frames)]
+    start = 8 + 8 * frames
+    if sum(lengths) > total - start:
+        return other
+    try:
+        import msgpack
+
+        info = msgpack.loads(body[start : start + lengths[0]])
+    except Exception:  # any malformed msgpack: not a handshake, whatever the exception
+        info = None
+    if not isinstance(info, dict) or not HANDSHAKE_KEYS <= set(info):
+        return "connected, but its first message is not a Dask handshake"
+    return None
+
+
+def _read_exactly(probe: socket.socket, n: int, deadline: float) -> bytes:
+    """Up to ``n`` bytes from ``probe`` (fewer if the peer closes); TimeoutError at
+    ``deadline``."""
+    data = b""
+    while len(data) < n:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            raise TimeoutError
+        probe.settimeout(remaining)
+        chunk = probe.recv(n - len(data))
+        if not chunk:
+            break
+        data += chunk
+    return data
 
 
 @dataclasses.dataclass
