@@ -267,10 +267,14 @@ def _simulate(args: argparse.Namespace, prog: str) -> int:
     if metrics.get("interrupted"):
         import signal
 
-        signum = int(signal.Signals[metrics["interrupted"]])
+        from tiltquad_drake.core.interrupts import signal_label
+
+        name = metrics["interrupted"]
+        signum = int(signal.Signals[name])
+        when = str(metrics.get("failure") or "").removeprefix(f"interrupted by {name}")
         sys.stderr.write(
-            f"{prog}: interrupted ({metrics['interrupted']}); {metrics.get('failure')}: the "
-            f"partial log and metrics are in {out}\n"
+            f"{prog}: interrupted ({signal_label(signum)}){when}; the partial log and metrics "
+            f"are in {out}\n"
         )
         return 128 + signum
     return 1 if unwritten else 0
