@@ -309,15 +309,30 @@ def test_class3_text_and_pickle_files_given_as_logs(tmp_path):
     assert data["state"].shape == (4, 13) and data["state"].flags.writeable
 
 
+@pytest.mark.parametrize(
+    "name",
+    ["tilt_noise", "tilt_wind_observer", "tilt_ekf", "tilt_nominal", "illumination_constrained"],
+)
+def test_class3_the_known_keys_cover_every_logger_of_a_run(name):
+    """Class 3: a log's known keys (all a log may hold) include every signal the run's
+    diagram logs, with sensor noise (``measured_state``), the disturbance observer, the EKF's
+    signals and the NMPC's obstacle rows."""
+    from tiltquad_drake.vehicles import load_scenario, vehicle_of
+
+    scenario = load_scenario(name)
+    if scenario.kind == "tilt":
+        scenario.tilt.nmpc.solver = "rti"
+    contract = vehicle_of(scenario)
+    built = contract.build_diagram(scenario)
+    assert set(built.loggers) <= contract.log_keys
+
+
 def test_class3_a_real_log_loads_with_its_optional_signals():
-    """Class 3: the shipped EKF scenario's log (optional and obstacle signals) and the
-    illumination log (a 0-d ``completed`` flag, 1-wide signals as 1-D) load unchanged: the
-    known keys cover what the runs write."""
+    """Class 3: the illumination log's own shapes (a 0-d ``completed`` flag, 1-wide signals as
+    1-D) load unchanged."""
     from tiltquad_drake.core.io import write_npz_atomic
     from tiltquad_drake.illumination.contract import VEHICLE as ILLUMINATION
-    from tiltquad_drake.tilt.contract import VEHICLE as TILT
 
-    assert {"nees", "obstacle_stats", "estimated_state"} <= TILT.log_keys
     assert {"completed", "illuminance", "reference"} <= ILLUMINATION.log_keys
     n = 3
     log = {"time": np.arange(n) * 0.05, "meta": pack_meta({"kind": "illumination"})}

@@ -26,8 +26,11 @@ LOG_SIGNALS: dict[str, int] = {
     "solver_stats": 4,
     "safety": 3,
 }
-#: Signals a log has only in some runs (estimation mode ``ekf``), checked when present.
+#: Signals a log has only in some runs (sensor noise, the disturbance observer, estimation
+#: mode ``ekf``), checked when present.
 OPTIONAL_LOG_SIGNALS: dict[str, int] = {
+    "measured_state": 13,
+    "disturbance_estimate": 3,
     "estimated_state": 13,
     "estimated_force": 3,
     "covariance_diagonal": 18,
