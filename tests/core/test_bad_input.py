@@ -140,12 +140,12 @@ BAD_SCENARIOS = {
     ),
     # waypoints
     "waypoint outside x": (
-        T + "  planner: {waypoints_m: [[2, 2, 1.5], [11, 2, 1]], waypoint_times_s: [0, 5]}\n",
+        T + "  planner: {waypoints_m: [[2, 2, 1.5], [11, 2, 1]], waypoint_times_s: [0, 20]}\n",
         r"tilt\.planner\.waypoints_m\[1\] = \[11\.0, 2\.0, 1\.0\] is outside the room: "
         r"allowed x in \[0\.0, 10\.0\]",
     ),
     "waypoint below floor": (
-        T + "  planner: {waypoints_m: [[2, 2, 1.5], [9, 9, -0.5]], waypoint_times_s: [0, 5]}\n",
+        T + "  planner: {waypoints_m: [[2, 2, 1.5], [9, 9, -0.5]], waypoint_times_s: [0, 20]}\n",
         r"waypoints_m\[1\] .* outside the room",
     ),
     "waypoint times unsorted": (

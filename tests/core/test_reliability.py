@@ -376,12 +376,13 @@ LIMITS = {
                               r"triangle inequality.*\[0\.01, 0\.01, 0\.05\]"),
     "illumination inertia triangle": (IL + "  quadrotor: {inertia_kg_m2: [0.01, 0.01, 0.1]}\n",
                                       r"illumination\.quadrotor\.inertia_kg_m2.*triangle"),
-    "ceiling below a waypoint": (T + "  vehicle: {ceiling_height_m: 3.0}\n",
-                                 r"ceiling_height_m = 3\.0 m is not above planner\.waypoints_m"
-                                 r"\[3\] \(z = 3\.75 m\)"),
-    "ceiling below the start": (T + "  vehicle: {ceiling_height_m: 1.2}\n"
-                                "  initial_position_m: [2.0, 2.0, 1.5]\n",
-                                r"is not above initial_position_m \(z = 1\.5 m\)"),
+    "ceiling below a waypoint": (T + "  room: {size_m: [10, 10, 3.0], walls: [], window: null}\n",
+                                 r"planner\.waypoints_m\[3\] = \[6\.5, 8\.5, 3\.75\] is "
+                                 r"outside the room: .* z in \[0\.0, 3\.0\) m"),
+    "ceiling below the start": (T + "  room: {size_m: [10, 10, 1.2], walls: [], window: null,"
+                                " target_m: [9, 9, 1]}\n  initial_position_m: [2.0, 2.0, 1.5]\n",
+                                r"initial_position_m = \[2\.0, 2\.0, 1\.5\] \(the start\) is in "
+                                r"collision with ceiling"),
     "waypoint in a wall": (T + "  planner:\n    waypoints_m: [[2, 2, 1.5], [5, 5, 1.0], [9, 9, 1]]"
                            "\n    waypoint_times_s: [0, 10, 20]\n",
                            r"waypoints_m\[1\] = \[5\.0, 5\.0, 1\.0\] is inside window_sill or "
@@ -538,7 +539,7 @@ def test_class4_names_must_be_plain_file_names(name, tmp_path):
             None,
         ),
         (
-            T + "  planner: {waypoints_m: [[2, 2, 1.5], [20.0, 2, 1]], waypoint_times_s: [0, 5]}\n",
+            T + "  planner: {waypoints_m: [[2, 2, 1.5], [20.0, 2, 1]], waypoint_times_s: [0, 20]}\n",
             r"waypoints_m\[1\] = \[20\.0, 2\.0, 1\.0\] is outside the room",
             None,
         ),

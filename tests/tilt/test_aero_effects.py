@@ -126,14 +126,14 @@ def test_dense_sweep_has_no_nan_inf_or_sign_flip() -> None:
 
 
 def test_both_effects_in_a_low_room_are_capped_together() -> None:
-    low_room = TiltQuadParams(ceiling_height_m=0.3)
-    system = AerodynamicEffects(low_room, max_factor=3.0)
+    low_room = TiltQuadParams()
+    system = AerodynamicEffects(low_room, max_factor=3.0, ceiling_height_m=0.3)
     g = ground_effect_factor(0.15, low_room, 3.0)
     c = ceiling_effect_factor(0.15, low_room, 3.0)
     assert g > 1.0 and c > 1.0
     assert system.thrust_factor(0.15) == pytest.approx(min(g * c, 3.0))
     # At z = 0.05 m each factor is under 2 (1.96 and 1.04) but their product is not.
-    two = AerodynamicEffects(low_room, max_factor=2.0)
+    two = AerodynamicEffects(low_room, max_factor=2.0, ceiling_height_m=0.3)
     assert (
         ground_effect_factor(0.05, low_room) < 2.0 and ceiling_effect_factor(0.25, low_room) < 2.0
     )

@@ -205,8 +205,6 @@ def test_custom_horizon() -> None:
 @pytest.mark.parametrize(
     ("changes", "match"),
     [
-        ({"waypoints_m": [[2, 2, 1.5], [4.3, 2.5, -0.1]]}, r"waypoints_m\[1\].*outside.*z in"),
-        ({"waypoints_m": [[2, 2, 1.5], [10.5, 2.5, 1]]}, r"waypoints_m\[1\].*x in \[0.0, 10.0\]"),
         ({"waypoints_m": [[2, 2]] * 5}, "waypoints_m"),
         ({"waypoints_m": [[2, 2, 1]]}, "at least 2"),
         ({"waypoint_times_s": [0, 5, 10, 15]}, "one time per waypoint"),

@@ -23,7 +23,6 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, VectorLogSink
 
 from tiltquad_drake.tilt.control.interface import OcpSolver
-from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
 from tiltquad_drake.tilt.scenario import TiltScenario
 from tiltquad_drake.tilt.systems.aero_effects import AerodynamicEffects
 from tiltquad_drake.tilt.systems.disturbance_observer import ForceDisturbanceObserver
@@ -57,7 +56,6 @@ def build_tilt_diagram(
     config: TiltScenario,
     *,
     seed: int,
-    room: Room = DEFAULT_ROOM,
     solver: OcpSolver | None = None,
     nmpc_options: dict | None = None,
     meshcat: Meshcat | None = None,
@@ -69,6 +67,7 @@ def build_tilt_diagram(
     are extra keyword arguments of :class:`TiltQuadNmpc` (e.g. ``fail_on_steps``).
     ``meshcat`` adds a live view of the flight (``viz.live_view.DroneLiveView``).
     """
+    room = config.room.geometry()
     vehicle = config.vehicle  # what the controller and allocator believe
     actual = config.mismatch.apply(vehicle)  # what the simulated rotors and body are
     open_loop = config.open_loop
@@ -126,6 +125,7 @@ def build_tilt_diagram(
             max_factor=config.aero.max_factor,
             ground_effect=config.aero.ground_effect,
             ceiling_effect=config.aero.ceiling_effect,
+            ceiling_height_m=room.size_m[2],
         ),
     )
     plant = add("plant", TiltQuadrotorPlant(actual))

@@ -55,7 +55,6 @@ class TiltQuadParams:
     arm_length_m: float = 0.45  # l
     rotor_radius_m: float = 0.14  # ρ
     gravity_m_s2: float = 9.81
-    ceiling_height_m: float = 4.0
     ceiling_k1: float = 6.924
     ceiling_k2_m: float = 0.03782
     allocation_layout: str = "rigid"
@@ -71,7 +70,6 @@ class TiltQuadParams:
             "arm_length_m",
             "rotor_radius_m",
             "gravity_m_s2",
-            "ceiling_height_m",
             "ceiling_k1",
         ):
             require_positive(name, getattr(self, name))

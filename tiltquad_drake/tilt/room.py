@@ -52,6 +52,7 @@ import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.validation import require_length, require_nonnegative
+from tiltquad_drake.tilt.config.room import BOUNDARY_NAMES, RoomConfig, check_room
 
 DRONE_RADIUS_M = 0.28
 """Default horizontal radius of the drone's collision cylinder (the reference's wall inflation)."""
@@ -61,9 +62,6 @@ NEAR_LATERAL_M = 0.5
 """Near-surface flag: distance from the centre to a wall below which the drone is drawn red."""
 NEAR_VERTICAL_M = 0.25
 """Near-surface flag: distance from the centre to floor or ceiling below which it is drawn red."""
-
-BOUNDARY_NAMES = ("floor", "ceiling", "west_wall", "east_wall", "south_wall", "north_wall")
-"""Names of the outer faces, in the order of the first six columns of :meth:`Room.distances`."""
 
 
 class ClearanceWarning(UserWarning):
@@ -136,17 +134,13 @@ class Box:
         return np.asarray(self.max_corner) - np.asarray(self.min_corner)
 
 
+_REPORT_ROOM = RoomConfig()
+
+
 def _default_walls() -> tuple[Box, ...]:
-    z0, z1 = 0.08, 4.0
-    return (
-        Box("wall_1", (0.06, 3.0, z0), (3.0, 3.0, z1)),
-        Box("wall_2", (3.0, 2.0, z0), (3.0, 3.0, z1)),
-        Box("wall_3", (7.0, 7.0, z0), (9.94, 7.0, z1)),
-        Box("wall_4", (7.0, 7.0, z0), (7.0, 8.0, z1)),
-        Box("window_wall_west", (0.0, 5.0, z0), (4.0, 5.0, z1)),
-        Box("window_wall_east", (6.0, 5.0, z0), (10.0, 5.0, z1)),
-        Box("window_sill", (4.0, 5.0, z0), (6.0, 5.0, 2.0)),
-        Box("window_lintel", (4.0, 5.0, 3.0), (6.0, 5.0, z1)),
+    return tuple(
+        Box(b.name, tuple(b.min_corner_m), tuple(b.max_corner_m), b.transparent)
+        for b in _REPORT_ROOM.walls
     )
 
 
@@ -158,34 +152,30 @@ class Room:
     the outer faces drawn semi-transparent. Frozen: build a new Room to change the geometry.
     """
 
-    size_m: tuple[float, float, float] = (10.0, 10.0, 4.0)
+    # The defaults are the report's room, :class:`~tiltquad_drake.tilt.config.room.RoomConfig`.
+    size_m: tuple[float, float, float] = tuple(_REPORT_ROOM.size_m)
     walls: tuple[Box, ...] = dataclasses.field(default_factory=_default_walls)
-    target_m: tuple[float, float, float] = (9.0, 9.0, 1.0)
-    window: Box | None = Box("window", (4.0, 5.0, 2.0), (6.0, 5.0, 3.0))
-    transparent_boundaries: tuple[str, ...] = ("south_wall", "east_wall", "ceiling")
+    target_m: tuple[float, float, float] = tuple(_REPORT_ROOM.target_m)
+    window: Box | None = Box(
+        _REPORT_ROOM.window.name,
+        tuple(_REPORT_ROOM.window.min_corner_m),
+        tuple(_REPORT_ROOM.window.max_corner_m),
+    )
+    transparent_boundaries: tuple[str, ...] = tuple(_REPORT_ROOM.transparent_boundaries)
 
     def __post_init__(self) -> None:
-        size = _vec3("Room.size_m", self.size_m)
-        if min(size) <= 0:
-            raise ConfigError(f"Room.size_m must be > 0 on every axis, got {size}")
-        object.__setattr__(self, "size_m", size)
+        object.__setattr__(self, "size_m", _vec3("Room.size_m", self.size_m))
         object.__setattr__(self, "target_m", _vec3("Room.target_m", self.target_m))
         object.__setattr__(self, "walls", tuple(self.walls))
         object.__setattr__(self, "transparent_boundaries", tuple(self.transparent_boundaries))
-        hi = np.asarray(size)
-        for box in self.walls:
-            if np.any(np.asarray(box.min_corner) < 0) or np.any(np.asarray(box.max_corner) > hi):
-                raise ConfigError(f"Room: wall {box.name!r} leaves the room [0, {size}]")
-        if not self.contains(self.target_m):
-            raise ConfigError(f"Room.target_m {self.target_m} must lie in [0, {size}]")
+        boxes = [
+            (f"walls[{i}]", b.name, b.min_corner, b.max_corner) for i, b in enumerate(self.walls)
+        ]
+        try:
+            check_room(self.size_m, boxes, self.target_m, self.transparent_boundaries)
+        except ConfigError as exc:
+            raise ConfigError(f"Room: {exc}") from None
         names = BOUNDARY_NAMES + tuple(b.name for b in self.walls)
-        if len(set(names)) != len(names):
-            raise ConfigError(f"Room: obstacle names must be unique, got {names}")
-        for name in self.transparent_boundaries:
-            if name not in BOUNDARY_NAMES:
-                raise ConfigError(
-                    f"Room.transparent_boundaries: {name!r} is not one of {list(BOUNDARY_NAMES)}"
-                )
         lo = np.array([b.min_corner for b in self.walls], dtype=float).reshape(-1, 3)
         up = np.array([b.max_corner for b in self.walls], dtype=float).reshape(-1, 3)
         object.__setattr__(self, "_center", 0.5 * (lo + up))

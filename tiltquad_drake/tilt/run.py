@@ -35,7 +35,6 @@ from tiltquad_drake.core.vehicle import Progress, RunResult
 from tiltquad_drake.tilt.diagram import TiltDiagram, build_tilt_diagram
 from tiltquad_drake.tilt.dynamics import hover_state
 from tiltquad_drake.tilt.metrics import tilt_metrics
-from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
 from tiltquad_drake.tilt.systems.safety import CLEARANCE
 from tiltquad_drake.vehicles import Scenario, simulator_settings
 
@@ -46,9 +45,10 @@ from tiltquad_drake.vehicles import Scenario, simulator_settings
 BOUND_MARGIN_M = 1e-9
 
 
-def initial_state(scenario: Scenario, room: Room = DEFAULT_ROOM) -> np.ndarray:
+def initial_state(scenario: Scenario) -> np.ndarray:
     """The 13-state the run starts from: at rest, level, at the initial position."""
     tilt = scenario.tilt
+    room = tilt.room.geometry()
     p0 = tilt.initial_position_m or tilt.planner.waypoints_m[0]
     x0 = hover_state(np.asarray(p0, float))
     shape = tilt.safety.shape(tilt.vehicle.arm_length_m, tilt.vehicle.rotor_radius_m)
@@ -66,7 +66,6 @@ def simulate_tilt(
     *,
     duration_s: float | None = None,
     progress: Progress | None = None,
-    room: Room = DEFAULT_ROOM,
     **build_options: Any,
 ) -> tuple[TiltDiagram, dict[str, np.ndarray], dict[str, Any]]:
     """Simulate a tilting-quadrotor scenario; return the diagram, the log and run facts.
@@ -79,8 +78,8 @@ def simulate_tilt(
     """
     tilt = scenario.tilt
     duration = scenario.simulation_duration if duration_s is None else duration_s
-    x0 = initial_state(scenario, room)
-    built = build_tilt_diagram(tilt, seed=scenario.random_seed, room=room, **build_options)
+    x0 = initial_state(scenario)
+    built = build_tilt_diagram(tilt, seed=scenario.random_seed, **build_options)
     collision: dict[str, Any] | None = None
     safety_port = built.safety.GetOutputPort("safety")
     # Estimation mode ekf: the IMU's samples make the integrator step every 2.5 ms. The room
@@ -196,7 +195,8 @@ def _run_into(
             "solver": "open_loop" if tilt.open_loop else tilt.nmpc.solver,
             "duration_s": duration,
             "waypoints": [list(map(float, w)) for w in tilt.planner.waypoints_m],
-            "target": list(map(float, DEFAULT_ROOM.target_m)),
+            "target": list(map(float, tilt.room.target_m)),
+            "room": tilt.room.to_meta(),
             "arm_length_m": tilt.vehicle.arm_length_m,
             "rotor_radius_m": tilt.vehicle.rotor_radius_m,
             "collision": facts["collision"],

@@ -21,6 +21,7 @@ from tiltquad_drake.core.validation import (
     require_length,
     require_positive,
 )
+from tiltquad_drake.tilt.config.room import RoomConfig
 from tiltquad_drake.tilt.control.config import NmpcConfig
 from tiltquad_drake.tilt.estimation_config import EstimationConfig
 from tiltquad_drake.tilt.params import TiltQuadParams
@@ -121,6 +122,8 @@ class TiltScenario:
     """
 
     vehicle: TiltQuadParams = dataclasses.field(default_factory=TiltQuadParams)
+    # The room (walls, obstacles, window); the report's by default.
+    room: RoomConfig = dataclasses.field(default_factory=RoomConfig)
     planner: PlannerParams = dataclasses.field(default_factory=PlannerParams)
     wind: WindParams = dataclasses.field(default_factory=WindParams)
     nmpc: NmpcConfig = dataclasses.field(default_factory=NmpcConfig)
@@ -194,15 +197,15 @@ class TiltScenario:
             ) from None
 
     def _check_room(self) -> None:
-        """The ceiling above the start and the waypoints; the start clear of the room's
-        obstacles (the shape the run stops on, as the run checks it); no waypoint in an
-        obstacle."""
-        from tiltquad_drake.tilt.room import DEFAULT_ROOM
-
-        ceiling = self.vehicle.ceiling_height_m
+        """The start clear of the room's obstacles and faces (the shape the run stops on, as the
+        run checks it); every waypoint inside the room's box, below its ceiling; the NMPC's
+        position bounds ordered; no waypoint in an obstacle (the reference cylinder, the
+        planner's clearance shape)."""
+        room = self.room.geometry()
+        size = room.size_m
         start = self.initial_position_m or self.planner.waypoints_m[0]
         shape = self.safety.shape(self.vehicle.arm_length_m, self.vehicle.rotor_radius_m)
-        clear = DEFAULT_ROOM.cylinder_clearance(
+        clear = room.cylinder_clearance(
             np.asarray(start, float), shape.radius_m, shape.half_height_m
         )
         if clear.distance_m <= 0:
@@ -210,23 +213,37 @@ class TiltScenario:
             raise ConfigError(
                 f"{where} = {plain_number(list(map(float, start)))} (the start) is in collision "
                 f"with {clear.obstacle} (the {shape.name} shape, r = {plain_number(shape.radius_m)}"
-                f" m, clearance {clear.distance_m:.3f} m); start inside the free space of the room"
+                f" m, clearance {plain_number(round(clear.distance_m, 3))} m); start inside the "
+                "free space of the room (room.size_m, clear of room.walls)"
             )
         points = [("initial_position_m", start)] if self.initial_position_m else []
         points += [(f"planner.waypoints_m[{i}]", w) for i, w in enumerate(self.planner.waypoints_m)]
         for where, point in points:
-            if not float(point[2]) < ceiling:
+            p = [float(v) for v in point]
+            if not (all(0.0 <= v <= s for v, s in zip(p[:2], size[:2], strict=True))
+                    and 0.0 <= p[2] < size[2]):  # fmt: skip
                 raise ConfigError(
-                    f"vehicle.ceiling_height_m = {plain_number(ceiling)} m is not above "
-                    f"{where} (z = {plain_number(float(point[2]))} m): the ceiling must be above "
-                    "the start and every waypoint"
+                    f"{where} = {plain_number(p)} is outside the room: allowed x in "
+                    f"[0.0, {plain_number(size[0])}], y in [0.0, {plain_number(size[1])}], z in "
+                    f"[0.0, {plain_number(size[2])}) m (room.size_m; the ceiling is not a place)"
                 )
+        lower = (
+            room.bounds_min_m if self.nmpc.position_lower_m is None else self.nmpc.position_lower_m
+        )
+        upper = (
+            room.bounds_max_m if self.nmpc.position_upper_m is None else self.nmpc.position_upper_m
+        )
+        if np.any(np.asarray(lower, float) >= np.asarray(upper, float)):
+            raise ConfigError(
+                f"nmpc.position_lower_m {plain_number(lower)} must be < nmpc.position_upper_m "
+                f"{plain_number(upper)} per axis (an unset bound is the room's box, room.size_m)"
+            )
         if self.planner.fly_into_obstacles:
             return
         radius = self.safety.collision_radius_m
         half_height = self.safety.collision_half_height_m
         for i, w in enumerate(self.planner.waypoints_m):
-            clear = DEFAULT_ROOM.cylinder_clearance(np.asarray(w, float), radius, half_height)
+            clear = room.cylinder_clearance(np.asarray(w, float), radius, half_height)
             if clear.distance_m <= 0:
                 raise ConfigError(
                     f"planner.waypoints_m[{i}] = {plain_number(list(map(float, w)))} is inside "

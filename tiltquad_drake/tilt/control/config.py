@@ -98,8 +98,9 @@ class NmpcConfig:
     matlab_weight_semantics: bool = True
     input_target: str = "zero"
     terminal_cost: str = "none"
-    position_lower_m: list[float] = dataclasses.field(default_factory=lambda: [0.0, 0.0, 0.0])
-    position_upper_m: list[float] = dataclasses.field(default_factory=lambda: [10.0, 10.0, 4.0])
+    # Box bounds on the predicted positions (m); None: the room's box, [0, room.size_m].
+    position_lower_m: list[float] | None = None
+    position_upper_m: list[float] | None = None
     solver: str = "snopt"
     # SNOPT major / IPOPT iterations; 0 forces a failure (used by fault-injection tests).
     max_iterations: int = 100
@@ -126,19 +127,24 @@ class NmpcConfig:
         ):
             w = require_length(name, getattr(self, name), size)
             if np.any(w < 0):
-                raise ConfigError(f"{name} must be >= 0, got {list(w)}")
+                raise ConfigError(f"{name} must be >= 0, got {plain_number(w)}")
             if self.matlab_weight_semantics and np.any(w > MAX_SQUARED_WEIGHT):
                 raise ConfigError(
                     f"{name} must be <= {MAX_SQUARED_WEIGHT:g} (matlab_weight_semantics squares "
                     f"each weight, and a larger one's square is not a finite number), got "
                     f"{plain_number(w)}"
                 )
-        lo = require_length("position_lower_m", self.position_lower_m, 3)
-        hi = require_length("position_upper_m", self.position_upper_m, 3)
-        if np.any(lo >= hi):
-            raise ConfigError(
-                f"position_lower_m must be < position_upper_m per axis, got {list(lo)}, {list(hi)}"
-            )
+        if self.position_lower_m is not None:
+            require_length("position_lower_m", self.position_lower_m, 3)
+        if self.position_upper_m is not None:
+            require_length("position_upper_m", self.position_upper_m, 3)
+        if self.position_lower_m is not None and self.position_upper_m is not None:
+            lo, hi = np.asarray(self.position_lower_m), np.asarray(self.position_upper_m)
+            if np.any(lo >= hi):
+                raise ConfigError(
+                    f"position_lower_m must be < position_upper_m per axis, got "
+                    f"{plain_number(lo)}, {plain_number(hi)}"
+                )
         require_choice("solver", self.solver, SOLVERS)
         require_choice("rti_qp_solver", self.rti_qp_solver, RTI_QP_SOLVERS)
         require_choice("input_target", self.input_target, INPUT_TARGETS)

@@ -202,8 +202,8 @@ class OcpData:
             input_weight=R,
             rate_weight=Rd,
             input_target=target,
-            position_lower_m=np.asarray(config.position_lower_m, float),
-            position_upper_m=np.asarray(config.position_upper_m, float),
+            position_lower_m=_or_room(config.position_lower_m, room.bounds_min_m),
+            position_upper_m=_or_room(config.position_upper_m, room.bounds_max_m),
             obstacles=obstacles,
             terminal_weight=terminal,
         )
@@ -213,6 +213,11 @@ class OcpData:
         if self.terminal_weight is None:
             return None
         return self.terminal_weight - np.diag(self.state_weight)
+
+
+def _or_room(bound: list[float] | None, room_bound: np.ndarray) -> np.ndarray:
+    """A position bound of the OCP: the configured one, else the room's box."""
+    return np.asarray(room_bound if bound is None else bound, float)
 
 
 def align_reference_quaternions(references: np.ndarray, q_current: np.ndarray) -> np.ndarray:

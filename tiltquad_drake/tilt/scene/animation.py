@@ -22,7 +22,8 @@ import numpy as np
 from pydrake.geometry import Meshcat
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
+from tiltquad_drake.tilt.config.room import room_from_meta
+from tiltquad_drake.tilt.room import Room
 from tiltquad_drake.tilt.scene.layout import TiltQuadScene
 from tiltquad_drake.tilt.scene.prediction import add_prediction, record_prediction
 from tiltquad_drake.viz.drone_model import ROTOR_NAMES, DroneLook, body_pose, rotor_transforms
@@ -54,10 +55,11 @@ class Collision:
 
 
 def find_collision(
-    signals: Mapping[str, np.ndarray], meta: Mapping[str, Any], room: Room = DEFAULT_ROOM
+    signals: Mapping[str, np.ndarray], meta: Mapping[str, Any], room: Room | None = None
 ) -> Collision | None:
     """The run's collision: ``meta["collision"]`` when the monitor recorded one, else the first
-    sample whose collision-cylinder clearance ``safety[:, 0]`` is ≤ 0."""
+    sample whose collision-cylinder clearance ``safety[:, 0]`` is ≤ 0. ``room``: the log's own
+    (``meta["room"]``) when None."""
     time, state = signals["time"], signals["state"]
     info = meta.get("collision")
     if isinstance(info, Mapping) and info.get("time") is not None:
@@ -70,6 +72,7 @@ def find_collision(
         k, obstacle = int(hits[0]), None
     point = np.asarray(state[k, 0:3], dtype=float)
     if obstacle is None:
+        room = room_from_meta(meta).geometry() if room is None else room
         obstacle = room.cylinder_clearance(point).obstacle
     return Collision(k, float(time[k]), point, str(obstacle))
 
@@ -164,7 +167,7 @@ def publish_run(
     meshcat: Meshcat | None,
     signals: Mapping[str, np.ndarray],
     meta: Mapping[str, Any],
-    room: Room = DEFAULT_ROOM,
+    room: Room | None = None,
     *,
     html_path: str | os.PathLike[str] | None = None,
     fps: float | None = None,
@@ -174,8 +177,9 @@ def publish_run(
 ) -> RecordingSummary:
     """Draw the run's scene in ``meshcat`` (a new loopback server when None), record the log as
     an animation, and write ``html_path`` (StaticHtml, plus a time/error/solver HUD overlay
-    when ``hud``) if given."""
+    when ``hud``) if given. ``room``: the log's own (``meta["room"]``) when None."""
     meshcat = meshcat if meshcat is not None else make_meshcat()
+    room = room_from_meta(meta).geometry() if room is None else room
     scene = TiltQuadScene(meshcat, room, prefix=prefix, look=drone_look_from_meta(meta))
     schedule, collision = record_log(scene, signals, meta, fps=fps, trail=trail)
     written = None

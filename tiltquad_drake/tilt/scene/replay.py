@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 from pydrake.geometry import Meshcat
 
-from tiltquad_drake.tilt.room import DEFAULT_ROOM, Room
+from tiltquad_drake.tilt.config.room import room_from_meta
+from tiltquad_drake.tilt.room import Room
 from tiltquad_drake.tilt.scene.animation import drone_look_from_meta, find_collision
 from tiltquad_drake.tilt.scene.layout import TiltQuadScene
 from tiltquad_drake.viz.drone_model import body_pose
@@ -20,7 +21,7 @@ def play_live(
     meshcat: Meshcat,
     signals: Mapping[str, np.ndarray],
     meta: Mapping[str, Any],
-    room: Room = DEFAULT_ROOM,
+    room: Room | None = None,
     *,
     speed: float = 1.0,
     fps: float = 30.0,
@@ -28,7 +29,9 @@ def play_live(
     sleep: Callable[[float], None] = time.sleep,
 ) -> int:
     """Move the drone through the log at ``speed`` × real time, ``fps`` updates per wall
-    second at most (a frame is skipped when late); return the number of frames shown."""
+    second at most (a frame is skipped when late); return the number of frames shown.
+    ``room``: the log's own (``meta["room"]``) when None."""
+    room = room_from_meta(meta).geometry() if room is None else room
     scene = TiltQuadScene(meshcat, room, look=drone_look_from_meta(meta))
     reference = signals.get("reference")
     scene.build(None if reference is None else reference[:, 0:3], None)

@@ -1,0 +1,6 @@
+"""The tilting quadrotor's configuration sections: plain dataclasses that a scenario file fills.
+
+They import only the standard library, numpy and :mod:`tiltquad_drake.core.validation`, so a
+scenario loads without importing a simulation. Each field is checked where it is declared, in
+the section's ``validate()``.
+"""
