@@ -50,9 +50,9 @@ LONGEST_LINE = 600
 
 def tiltquad(*args: str, timeout: float = 120, **kwargs) -> subprocess.CompletedProcess:
     """``tiltquad ARGS`` in a subprocess (bounded in time), text output captured."""
-    return subprocess.run(
-        [TILTQUAD, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO, **kwargs
-    )
+    kwargs.setdefault("cwd", REPO)
+    return subprocess.run([TILTQUAD, *args], capture_output=True, text=True, timeout=timeout,
+                          **kwargs)  # fmt: skip
 
 
 def one_line(done: subprocess.CompletedProcess, code: int = 2) -> str:
@@ -861,3 +861,158 @@ def test_class5_a_real_scheduler_passes_the_probe():
         assert probe_scheduler(cluster.address) == cluster.address
     finally:
         cluster.stop()
+
+
+# ---------------------------------------------------------------------------------------------
+# Class 6: messages
+# ---------------------------------------------------------------------------------------------
+
+IL = "name: t\nillumination:\n"
+
+
+@pytest.mark.parametrize(
+    "text, wants",
+    [
+        (T + "  nmpc: {state_weights: [-1, 40, 10, 10, 10, 10, 15, 15, 15, 15, 5, 5, 5]}\n",
+         "tilt.nmpc.state_weights must be >= 0, got [-1.0, 40.0, 10.0,"),
+        (T + "  nmpc: {terminal_cost: lqr, input_target: hover, input_weights: "
+         "[0.1, 0.1, -0.1, 0.1, 0.1, 0.1]}\n", "input_weights must be >= 0, got [0.1, 0.1, -0.1,"),
+        (T + "  nmpc: {position_lower_m: [0, 0, 5], position_upper_m: [10, 10, 4]}\n",
+         "position_lower_m must be < position_upper_m per axis, got [0.0, 0.0, 5.0], "
+         "[10.0, 10.0, 4.0]"),
+        (IL + "  mpc: {state_weights: [-1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1]}\n",
+         "illumination.mpc.state_weights must be >= 0, got [-1.0, 1.0,"),
+        (IL + "  mpc: {u_min: [1, 1, 1, 1], u_max: [0, 0, 0, 0]}\n",
+         "mpc.u_min must be < mpc.u_max elementwise, got [1.0, 1.0, 1.0, 1.0] / [0.0, 0.0,"),
+    ],
+    ids=["NMPC weights", "terminal-cost weights", "position bounds", "MPC weights",
+         "u_max < u_min"],
+)  # fmt: skip
+def test_class6_numbers_are_plain_in_every_message(text, wants):
+    """Class 6: messages print numbers as written (``[-1.0, 40.0]``), never
+    ``[np.float64(-1.0), …]``: negative weights of both controllers, crossed position bounds,
+    ``u_max < u_min``."""
+    with pytest.raises(ConfigError) as info:
+        parse_scenario(text, source="bad.yaml")
+    message = short_error(info)
+    assert wants in message and "np." not in message, message
+
+
+def test_class6_the_terminal_weight_function_prints_plain_numbers():
+    """Class 6: the Riccati helper's own message (used where a scenario is not loaded)."""
+    from tiltquad_drake.tilt.control.model import PredictionModel
+    from tiltquad_drake.tilt.control.terminal_cost import lqr_terminal_weight
+    from tiltquad_drake.tilt.params import TiltQuadParams
+
+    params = TiltQuadParams()
+    model, inputs = PredictionModel.from_params(params), np.array([0.01, 0, 0, 0, 0, 0])
+    with pytest.raises(ValueError, match=r"got \[0\.01, 0\.0, ") as info:
+        lqr_terminal_weight(model, np.ones(13), inputs, 0.025, params.hover_wrench())
+    assert "np." not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "safety, field",
+    [
+        ("{vehicle_shape: physical, physical_half_height_m: 0}", "physical_half_height_m"),
+        ("{vehicle_shape: physical, physical_half_height_m: -0.1}", "physical_half_height_m"),
+        ("{collision_half_height_m: 0.0}", "collision_half_height_m"),
+    ],
+)
+def test_class6_a_zero_half_height_names_its_own_field_at_load(safety, field, tmp_path):
+    """Class 6: a half-height of 0 is refused at load as ``tilt.safety.<field> must be > 0``
+    with the file's name, one line before any progress bar (it surfaced at diagram build as
+    "drone_half_height_m must be > 0", another field's name, after the bar)."""
+    path = tmp_path / "h.yaml"
+    path.write_text(T + f"  safety: {safety}\n")
+    out = tmp_path / "out"
+    line = one_line(tiltquad("simulate", str(path), "--out", str(out), "--no-figures",
+                             "--no-replay"))  # fmt: skip
+    assert line.startswith(f"tiltquad simulate: error: {path}: tilt.safety.{field} must be > 0")
+    assert "drone_half_height_m" not in line and not out.exists()
+
+
+def test_class6_a_prefix_goes_before_a_field_never_into_a_sentence():
+    """Class 6: validate_tree puts a section's path before a message that names one of the
+    section's fields (``illumination.mpc.u_min …``) and ``illumination: `` before a sentence
+    (``the cruise is infeasible …``, not "illumination.the cruise …")."""
+    import dataclasses
+
+    from tiltquad_drake.core.scenario import validate_tree
+
+    with pytest.raises(ConfigError) as info:
+        parse_scenario(IL + "  lamp: {mounting_tilt_deg: 60.0}\n", source="c.yaml")
+    assert short_error(info).startswith("c.yaml: illumination: the cruise is infeasible: at ")
+
+    @dataclasses.dataclass
+    class Part:
+        width_m: float = 1.0
+        says: str = "width_m must be > 0"
+
+        def validate(self) -> None:
+            raise ConfigError(self.says)
+
+    @dataclasses.dataclass
+    class Whole:
+        part: Part = dataclasses.field(default_factory=Part)
+
+    cases = {
+        "width_m must be > 0": "f: part.width_m must be > 0",
+        "width_m[0] must be finite": "f: part.width_m[0] must be finite",
+        "part.width_m = 2 is too wide": "f: part.width_m = 2 is too wide",
+        "the part does not fit": "f: part: the part does not fit",
+        "exactly one width is required": "f: part: exactly one width is required",
+    }
+    for says, wants in cases.items():
+        with pytest.raises(ConfigError) as info:
+            validate_tree(Whole(Part(says=says)), prefix="", source="f")
+        assert str(info.value) == wants
+
+
+@pytest.mark.parametrize("name", ["nl\\n", "nl\\r\\n", "a\\nb", "x\\n\\n"])
+def test_class6_a_name_with_a_newline_is_not_a_plain_name(name, tmp_path):
+    """Class 6: a scenario name with a trailing (or inner) newline is refused: ``$`` matched
+    before a final newline, so ``name: "nl\\n"`` created the folder ``out/nl⏎``."""
+    from tiltquad_drake.core.validation import require_plain_name
+
+    value = json.loads(f'"{name}"')
+    with pytest.raises(ConfigError, match="must be a plain file name"):
+        require_plain_name("name", value)
+    path = tmp_path / "s.yaml"
+    path.write_text(f'name: "{name}"\ntilt: {{open_loop: true}}\n')
+    line = one_line(tiltquad("simulate", str(path), *QUICK, cwd=tmp_path))
+    assert "name must be a plain file name" in line
+    assert not (tmp_path / "out").exists()
+    assert require_plain_name("name", "nl") == "nl"
+
+
+def test_class6_quiet_comparisons_print_nothing(tmp_path):
+    """Class 6: ``compare-illumination --quiet`` prints no Drake INFO line and no table, and
+    ``compare`` has ``--quiet`` too; the tables are written all the same."""
+    illum, tilt = tmp_path / "illum", tmp_path / "tilt"
+    done = tiltquad("compare-illumination", "--duration", "0.2", "--quiet", "--out", str(illum),
+                    timeout=600)  # fmt: skip
+    assert (done.returncode, done.stdout, done.stderr) == (0, "", "")
+    assert (illum / "comparison.md").read_text().startswith("| metric |")
+    done = tiltquad("compare", "--duration", "0.2", "--solver", "rti", "--quiet", "--out",
+                    str(tilt), timeout=600)  # fmt: skip
+    assert (done.returncode, done.stdout, done.stderr) == (0, "", "")
+    assert "| metric |" in (tilt / "compare.md").read_text()
+
+
+@pytest.mark.parametrize(
+    "scenarios",
+    [
+        ["illumination_constrained", "illumination_constrained"],
+        ["illumination_constrained", str(DIAGRAMS / "illumination_constrained.yaml")],
+        ["illumination_paper_bounds", "illumination_unconstrained", "illumination_paper_bounds"],
+    ],
+    ids=["a name twice", "a name and its file", "one of three"],
+)
+def test_class6_a_repeated_scenario_is_refused(scenarios, tmp_path):
+    """Class 6: a repeated ``--scenarios`` entry (by name or by its file) is one line and exit
+    2 before any run, where it silently became one column."""
+    out = tmp_path / "out"
+    line = one_line(tiltquad("compare-illumination", "--scenarios", *scenarios, "--out",
+                             str(out)))  # fmt: skip
+    assert "more than once" in line and not out.exists()

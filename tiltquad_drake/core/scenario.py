@@ -319,6 +319,10 @@ def validate_tree(obj: Any, prefix: str, source: str) -> None:
         except ConfigError as exc:
             message = str(exc)
             leaf = prefix.rstrip(".").rpartition(".")[2]
+            first = re.split(r"[.\[ =/:']", message, maxsplit=1)[0]
             if leaf and message.startswith((f"{leaf}.", f"{leaf}[")):  # already names its part
                 prefix = prefix[: -len(leaf) - 1]
+            elif prefix and first not in {f.name for f in dataclasses.fields(obj)}:
+                # A sentence, not a field path: "illumination: the cruise is infeasible …"
+                raise ConfigError(f"{source}: {prefix.rstrip('.')}: {message}") from None
             raise ConfigError(f"{source}: {prefix}{message}") from None

@@ -81,13 +81,13 @@ def _plain(value: Any, digits: int | None, depth: int) -> str:
 
 
 #: A plain file name: what a scenario's or campaign's ``name`` may be (it names a folder).
-_PLAIN_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}$")
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,99}")  # fullmatch: "$" passes "nl\n"
 
 
 def require_plain_name(name: str, value: Any) -> str:
     """Raise unless ``value`` is a plain file name (letters, digits, ``_ . + -``; no path
     separators, no leading dot, at most 100 characters): it becomes a folder of ``out/``."""
-    if not isinstance(value, str) or not _PLAIN_NAME.match(value):
+    if not isinstance(value, str) or not _PLAIN_NAME.fullmatch(value):
         raise ConfigError(
             f"{name} must be a plain file name (letters, digits, '_', '.', '+', '-'; not "
             f"starting with '.' or '-'; at most 100 characters) because it names the output "

@@ -250,6 +250,7 @@ def _main(argv: list[str] | None, prog: str) -> int:
         fail,
         output_failed,
         positive_float,
+        silence,
         unwritten_warning,
     )
 
@@ -258,8 +259,14 @@ def _main(argv: list[str] | None, prog: str) -> int:
     parser.add_argument("--duration", type=positive_float, help="override each run's length (s)")
     parser.add_argument("--scenarios", nargs="+", default=list(DEFAULT_SCENARIOS),
                         help="scenario files or shipped names")  # fmt: skip
-    parser.add_argument("--quiet", action="store_true", help="no warnings")
+    parser.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no warnings, Drake log lines or table (it is in comparison.md)",
+    )
     args = parser.parse_args(argv)
+    if args.quiet:
+        silence()
     try:
         if args.duration is not None:
             require_duration("--duration", args.duration)
@@ -274,7 +281,8 @@ def _main(argv: list[str] | None, prog: str) -> int:
         return fail(prog, str(err))
     except OSError as exc:  # core.errors.OutputError: says what was kept
         return output_failed(prog, exc)
-    print((args.out / "comparison.md").read_text())
+    if not args.quiet:
+        print((args.out / "comparison.md").read_text())
     warning = unwritten_warning(prog, unwritten, f"the runs are in {args.out}")
     if warning:
         print(warning, file=sys.stderr)

@@ -151,7 +151,7 @@ class MpcParams:
         for name, size in (("state_weights", 12), ("input_rate_weights", 4)):
             values = require_length(f"mpc.{name}", getattr(self, name), size)
             if np.any(values < 0):
-                raise ConfigError(f"mpc.{name} must be >= 0, got {list(values)}")
+                raise ConfigError(f"mpc.{name} must be >= 0, got {plain_number(values)}")
         if np.any(require_length("mpc.input_rate_weights", self.input_rate_weights, 4) <= 0):
             raise ConfigError("mpc.input_rate_weights must be > 0 (the QP must be strictly convex)")
         require_positive("mpc.terminal_weight_scale", self.terminal_weight_scale)
@@ -159,7 +159,8 @@ class MpcParams:
         hi = require_length("mpc.u_max", self.u_max, 4)
         if np.any(lo >= hi):
             raise ConfigError(
-                f"mpc.u_min must be < mpc.u_max elementwise, got {list(lo)} / {list(hi)}"
+                f"mpc.u_min must be < mpc.u_max elementwise, got {plain_number(lo)} / "
+                f"{plain_number(hi)}"
             )
         require_nonnegative("mpc.min_thrust_n", self.min_thrust_n)
         require_choice("mpc.input_limits", self.input_limits, INPUT_LIMITS)
@@ -238,14 +239,14 @@ class IlluminationScenario:
             raise ConfigError(
                 f"task.min_illuminance_lx = {E0} lx is more than lamp.intensity_cd = {I0} cd gives "
                 f"at mpc.follow_height_m = {h_ref} m to the footprint's edge, even straight down "
-                f"(I0 cos³α/h² = {I0 * math.cos(alpha) ** 3 / h_ref**2:.1f} lx)"
+                f"(I0 cos³α/h² = {I0 * math.cos(alpha) ** 3 / h_ref / h_ref:.1f} lx)"
             )
         e_ctrl = E0 * (1.0 + self.mpc.constraint_margin)
         pitch = self.quadrotor.cruise_pitch_rad(self.road.speed_m_s)
         c_cruise = float(cos_off_nadir(0.0, pitch, self.lamp.mounting_tilt_rad))
         if h_ref > edge_height_bound_m(I0, e_ctrl, c_cruise, alpha):
             edge = math.acos(min(1.0, c_cruise)) + alpha
-            e_cruise = I0 * math.cos(edge) ** 3 / h_ref**2
+            e_cruise = I0 * math.cos(edge) ** 3 / h_ref / h_ref  # h_ref**2 overflows at 1e300
             raise ConfigError(
                 "the cruise is infeasible: at mpc.follow_height_m = "
                 f"{h_ref} m with lamp.mounting_tilt_deg = {self.lamp.mounting_tilt_deg}° and the "

@@ -143,6 +143,7 @@ def _main(argv: list[str] | None, prog: str) -> int:
         fail,
         output_failed,
         positive_float,
+        silence,
         unwritten_warning,
     )
     from tiltquad_drake.core.errors import ConfigError
@@ -152,7 +153,14 @@ def _main(argv: list[str] | None, prog: str) -> int:
     parser.add_argument("--solver", choices=SOLVERS, help="override every scenario's solver")
     parser.add_argument("--out", type=Path, default=OUT_ROOT / "compare")
     parser.add_argument("--duration", type=positive_float, help="shorten every run (s)")
+    parser.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no warnings, Drake log lines or table (it is in compare.md)",
+    )
     args = parser.parse_args(argv)
+    if args.quiet:
+        silence()
     try:
         if args.duration is not None:
             require_duration("--duration", args.duration)
@@ -161,7 +169,8 @@ def _main(argv: list[str] | None, prog: str) -> int:
         return fail(prog, str(exc))
     except OSError as exc:  # core.errors.OutputError: says what was kept
         return output_failed(prog, exc)
-    print((args.out / "compare.md").read_text())
+    if not args.quiet:
+        print((args.out / "compare.md").read_text())
     unwritten = {item for r in runs.values() for item in r.unwritten}
     warning = unwritten_warning(prog, sorted(unwritten), f"the runs are in {args.out}")
     if warning:

@@ -61,13 +61,14 @@ class SafetyConfig:
 
     def validate(self) -> Self:
         require_positive("collision_radius_m", self.collision_radius_m)
-        require_nonnegative("collision_half_height_m", self.collision_half_height_m)
+        # > 0, as the planner's clearance check of the shape needs (a flat cylinder is no shape)
+        require_positive("collision_half_height_m", self.collision_half_height_m)
         if self.tip_radius_m is not None:
             require_positive("tip_radius_m", self.tip_radius_m)
         require_nonnegative("near_lateral_m", self.near_lateral_m)
         require_nonnegative("near_vertical_m", self.near_vertical_m)
         require_choice("vehicle_shape", self.vehicle_shape, VEHICLE_SHAPES)
-        require_nonnegative("physical_half_height_m", self.physical_half_height_m)
+        require_positive("physical_half_height_m", self.physical_half_height_m)
         return self
 
     def tip_radius(self, arm_length_m: float, rotor_radius_m: float) -> float:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.math import DiscreteAlgebraicRiccatiEquation
 
+from tiltquad_drake.core.validation import plain_number
 from tiltquad_drake.tilt.control.model import NU, NX, PredictionModel, rk4_step_jacobians
 
 
@@ -37,7 +38,7 @@ def lqr_terminal_weight(
     R = np.diag(np.asarray(input_weight, float).reshape(NU))
     if not np.all(np.diag(R) > 0.0):
         raise ValueError(
-            f"terminal_cost 'lqr' needs every input weight > 0, got {list(np.diag(R))}"
+            f"terminal_cost 'lqr' needs every input weight > 0, got {plain_number(np.diag(R))}"
         )
     x = np.zeros(NX)
     x[6] = 1.0  # the dynamics do not depend on position: any level hover gives the same A, B
