@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers.values import differences
 from tiltquad_drake.campaign import (
     content_key,
     load_campaign,
@@ -26,6 +27,7 @@ from tiltquad_drake.campaign import (
     write_outputs,
 )
 from tiltquad_drake.campaign.execute import local_cluster
+from tiltquad_drake.campaign.record import THREAD_VARIABLES, one_thread_each
 from tiltquad_drake.campaign.results import columns, table
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.vehicles import load_scenario
@@ -148,6 +150,25 @@ def test_run_resume_and_failures_are_recorded(tmp_path, wall_run_fails):
     retried = run_campaign(c, tmp_path, workers=0, retry_failed=True)
     assert (retried.executed, retried.failed) == (1, 1)
     assert not list(tmp_path.rglob("*.tmp"))
+
+
+@pytest.mark.parametrize("preset", [None, "4"])
+def test_in_process_campaign_leaves_the_environment_as_it_was(tmp_path, monkeypatch, preset):
+    """The runs set the BLAS/OpenMP thread variables to 1 while they execute; an in-process
+    campaign must not leave them set (every later subprocess would run BLAS at one thread) nor
+    change a value the caller set."""
+    for name in THREAD_VARIABLES:
+        if preset is None:
+            monkeypatch.delenv(name, raising=False)
+        else:
+            monkeypatch.setenv(name, preset)
+    before = dict(os.environ)
+    with one_thread_each():  # what each run executes in
+        assert [os.environ[name] for name in THREAD_VARIABLES] == [preset or "1"] * 3
+    assert dict(os.environ) == before
+    text = TINY.split("  - name: mismatch")[0]  # the two seeds
+    assert run_campaign(tiny(text), tmp_path, workers=0).executed == 2
+    assert dict(os.environ) == before
 
 
 def test_interrupted_campaign_keeps_finished_runs(tmp_path):
@@ -307,7 +328,10 @@ def test_local_cluster_matches_in_process_results(tmp_path):
     for key in c.unique_keys():
         a = json.loads((tmp_path / "inline" / "runs" / key / "summary.json").read_text())
         b = json.loads((tmp_path / "dask" / "runs" / key / "summary.json").read_text())
-        assert a["status"] == b["status"] and a["log_summary"] == b["log_summary"]
+        assert a["status"] == b["status"]
+        # In a worker process (BLAS at one thread) and here: floats to tests/helpers/values.py's
+        # tolerance.
+        assert differences(a["log_summary"], b["log_summary"]) == {}, key
         assert a["worker"] != b["worker"]  # ran in a worker process, not here
 
 

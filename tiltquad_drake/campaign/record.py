@@ -9,12 +9,14 @@ no shared file system with the client: a remote cluster runs the same campaign u
 
 from __future__ import annotations
 
+import contextlib
 import os
 import socket
 import tempfile
 import time
 import traceback
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -29,13 +31,31 @@ from tiltquad_drake.vehicles import vehicle_of
 THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
+@contextlib.contextmanager
+def one_thread_each() -> Iterator[None]:
+    """The unset :data:`THREAD_VARIABLES` set to 1 while a run executes, then removed again.
+
+    One core per worker: BLAS threads only add contention. A library first loaded during the
+    run (in a fresh remote worker) reads them; a loaded one has read them already (a
+    ``LocalCluster``'s workers get them before they start). Removed afterwards, so that an
+    in-process campaign (``workers=0``) leaves its caller's environment as it was: otherwise
+    every later subprocess of the caller would run BLAS at one thread."""
+    added = [name for name in THREAD_VARIABLES if name not in os.environ]
+    for name in added:
+        os.environ[name] = "1"
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
+
+
 def run_spec(spec: RunSpec, keep_log: bool = False) -> dict[str, Any]:
     """Run ``spec``; return its record. An exception becomes a ``failed`` record."""
-    for name in THREAD_VARIABLES:  # one core per worker: BLAS threads only add contention
-        os.environ.setdefault(name, "1")
     record = _new_record(spec)
     start = time.perf_counter()
     with (
+        one_thread_each(),
         tempfile.TemporaryDirectory(prefix="campaign-run-") as tmp,
         warnings.catch_warnings(record=True) as caught,
         native_stdout_silenced(),  # a solver's C-level lines: the record counts its failures
