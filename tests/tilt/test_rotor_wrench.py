@@ -142,7 +142,10 @@ def test_rigid_layout_is_a_rigid_body_for_every_rotor(i: int) -> None:
     r, kappa, residual = _fit_arm_and_drag(w)
     force = np.linalg.norm(w[:, :3], axis=1)
     np.testing.assert_allclose(force, CF * 2.0e5, rtol=1e-14)  # the tilt only turns the thrust
-    assert residual < 3e-15  # measured 6.7e-16 N·m, rounding (the torques are ~1.5 N·m)
+    # Rounding (the torques are ~1.5 N·m): measured at most 6.7e-16 N·m under the OpenBLAS
+    # kernels Haswell, SkylakeX, Zen, Sandybridge and Prescott; 1e-14 leaves room for other
+    # LAPACK builds and is 1e14 times below the printed layout's 1.53 N·m.
+    assert residual < 1e-14
     np.testing.assert_allclose(r, ARMS[i], atol=1e-12)  # on its arm, at the arm length
     # Opposite spins on adjacent rotors, |κ| = c_m/c_f: the yaw mix of a quadrotor.
     assert kappa == pytest.approx((1.0 if i % 2 == 0 else -1.0) * CM / CF, rel=1e-12)
@@ -154,7 +157,7 @@ def test_printed_layout_is_not_rigid_for_rotors_2_and_4() -> None:
     for i in range(4):
         _, _, residual = _fit_arm_and_drag(_single_rotor_wrenches(i, "printed", ANGLES))
         if i in (0, 2):
-            assert residual < 3e-15  # measured 2.2e-16 N·m
+            assert residual < 1e-14  # measured 2.2e-16 N·m (every kernel above)
         else:
             assert residual > 0.5 * L * CF * 2.0e5  # measured 1.53 N·m = 1.03 l c_f u
 

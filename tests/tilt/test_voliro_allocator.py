@@ -135,7 +135,9 @@ def assert_round_trip(w: np.ndarray, w_back: np.ndarray) -> None:
     np.testing.assert_allclose(w_back, w, rtol=0, atol=1e-9 * max(1.0, np.linalg.norm(w)))
 
 
-@settings(max_examples=300, deadline=None)
+# The same examples on every run and machine (derandomize), and no example database
+# (.hypothesis/examples would replay this machine's past failures first).
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
 @given(realistic_wrench)
 @example(P.hover_wrench())  # exact hover: α = ±π, atan2's branch cut
 @example(P.hover_wrench() + np.array([1e-9, -1e-9, 0.0, 0.0, 0.0, 1e-10]))  # near hover
@@ -222,7 +224,8 @@ LIMIT_U, MAX_TILT = 4e5, 0.5
 LIMITED = build_chain(max_rotor_speed_squared=LIMIT_U, max_tilt_rad=MAX_TILT)[0:2]
 
 
-@settings(max_examples=150, deadline=None)
+# Reproducible, no example database: as the round-trip test above.
+@settings(max_examples=150, deadline=None, derandomize=True, database=None)
 @given(st.tuples(*[st.floats(-1e3, 1e3, allow_nan=False)] * 6).map(np.array))
 def test_limited_commands_are_finite_within_limits_and_honestly_flagged(w: np.ndarray) -> None:
     diagram, ctx = LIMITED
