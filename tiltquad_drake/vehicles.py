@@ -1,22 +1,31 @@
 """The vehicle registry and the scenario file's schema, which is made of the vehicles' sections.
 
+Vehicles register as entry points of the group ``tiltquad.vehicles`` (:data:`ENTRY_POINT_GROUP`):
+the entry-point name is the vehicle's name, its value a :class:`~tiltquad_drake.core.vehicle.
+Vehicle` object (``tilt = "tiltquad_drake.tilt.contract:VEHICLE"`` in ``pyproject.toml``). Any
+installed distribution may add one; :func:`registered_vehicles` loads them all once.
+
 A scenario file is YAML with ``name``, ``random_seed``, ``simulation_duration``, optional
 integrator settings ``simulator:`` (:class:`~tiltquad_drake.core.simulator_settings.
-SimulatorSettings`) and exactly one vehicle section (``tilt:`` or ``illumination:``). A file
-only overrides what it names (``yaml_load_typed(..., retain_map_defaults=True)``), and a
-``simulator:`` mapping overrides only the named fields of the vehicle's default settings.
+SimulatorSettings`) and exactly one vehicle section, named by a registered vehicle (``tilt:``,
+``illumination:``). ``Scenario`` is a dataclass made from the registry (:func:`make_schema`):
+the fields of :class:`ScenarioBase` and one optional field per vehicle, of its
+``section_type``. A file only overrides what it names (``yaml_load_typed(...,
+retain_map_defaults=True)``), and a ``simulator:`` mapping overrides only the named fields of
+the vehicle's default settings.
 
-Registering a vehicle: add its section to :class:`Scenario` and its contract to
-:data:`VEHICLES`. Nothing else (command line, campaigns, replay, renderings) names a vehicle.
+Nothing else (command line, campaigns, replay, renderings) names a vehicle.
 """
 
 # No ``from __future__ import annotations``: yaml_load_typed reads the dataclass field types.
 
 import dataclasses
-import importlib
+import functools
 import os
+from collections.abc import Iterable, Mapping
+from importlib.metadata import EntryPoint, entry_points
 from pathlib import Path
-from typing import Any, Self
+from typing import Any, ClassVar, Self
 
 from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.limits import require_duration
@@ -24,33 +33,87 @@ from tiltquad_drake.core.scenario import load_typed, read_text
 from tiltquad_drake.core.simulator_settings import SimulatorSettings
 from tiltquad_drake.core.validation import require_plain_name, require_positive
 from tiltquad_drake.core.vehicle import Vehicle
-from tiltquad_drake.illumination.scenario import IlluminationScenario
-from tiltquad_drake.tilt.scenario import TiltScenario
 
-#: Vehicle name (its scenario section and log kind) -> "module:attribute" of its contract,
-#: imported on first use so that loading a scenario does not import every simulation.
-VEHICLES: dict[str, str] = {
-    "tilt": "tiltquad_drake.tilt.contract:VEHICLE",
-    "illumination": "tiltquad_drake.illumination.contract:VEHICLE",
-}
+#: The entry-point group vehicles register in.
+ENTRY_POINT_GROUP = "tiltquad.vehicles"
+
+
+@functools.cache
+def registered_vehicles() -> Mapping[str, Vehicle]:
+    """Every vehicle of the installed distributions' entry points (:func:`load_vehicles`),
+    loaded once."""
+    return load_vehicles(entry_points(group=ENTRY_POINT_GROUP))
+
+
+def load_vehicles(points: Iterable[EntryPoint]) -> dict[str, Vehicle]:
+    """The vehicles of entry points ``points``, by name (sorted).
+
+    A :class:`ConfigError` names the entry point that cannot be imported, that is not a
+    :class:`Vehicle`, whose ``name`` differs from its entry-point name, or whose name another
+    entry point has too; and says so when there is none."""
+    found: dict[str, Vehicle] = {}
+    for point in points:
+        where = f"vehicle entry point {point.name} = {point.value!r} ({_distribution(point)})"
+        if point.name in found:
+            raise ConfigError(f"{where}: another entry point registers {point.name!r} too")
+        try:
+            value = point.load()
+        except Exception as exc:  # whatever a third-party package raises on import
+            raise ConfigError(f"{where} cannot be loaded: {type(exc).__name__}: {exc}") from exc
+        if not isinstance(value, Vehicle):
+            raise ConfigError(
+                f"{where} is a {type(value).__name__}, not a "
+                "tiltquad_drake.core.vehicle.Vehicle object"
+            )
+        if value.name != point.name:
+            raise ConfigError(f"{where} is named {value.name!r}, not {point.name!r}")
+        found[point.name] = value
+    if not found:
+        raise ConfigError(
+            f"no vehicle is registered in entry-point group {ENTRY_POINT_GROUP!r}: install the "
+            "project (pip install -e .) so that its entry points are known"
+        )
+    return dict(sorted(found.items()))
+
+
+def _distribution(point: EntryPoint) -> str:
+    dist = point.dist
+    return "no distribution" if dist is None else f"distribution {dist.name!r}"
+
+
+def vehicle_names() -> tuple[str, ...]:
+    """The registered vehicles' names (the scenario sections, the logs' kinds)."""
+    return tuple(registered_vehicles())
+
+
+def vehicle(name: str) -> Vehicle:
+    """The registered vehicle ``name``; a :class:`ConfigError` lists the known ones."""
+    known = registered_vehicles()
+    if name not in known:
+        raise ConfigError(f"vehicle must be one of {list(known)}, got {name!r}")
+    return known[name]
 
 
 @dataclasses.dataclass
-class Scenario:
-    """A scenario file: ``name`` and exactly one vehicle section are required."""
+class ScenarioBase:
+    """The fields every scenario file has; :func:`make_schema` adds one section per vehicle."""
+
+    #: The vehicle sections of the schema, by name (set by :func:`make_schema`).
+    sections: ClassVar[tuple[str, ...]] = ()
 
     name: str = ""
     random_seed: int = 0
     simulation_duration: float = 25.0  # s
     # Integrator settings; None = the vehicle section's default_simulator().
     simulator: SimulatorSettings | None = None
-    tilt: TiltScenario | None = None
-    illumination: IlluminationScenario | None = None
+
+    def _present(self) -> list[str]:
+        return [v for v in self.sections if getattr(self, v) is not None]
 
     @property
     def kind(self) -> str:
         """The name of the vehicle section the scenario has ('tilt', 'illumination')."""
-        (name,) = [v for v in VEHICLES if getattr(self, v) is not None]
+        (name,) = self._present()
         return name
 
     @property
@@ -67,28 +130,56 @@ class Scenario:
             )
         require_positive("simulation_duration", self.simulation_duration)
         require_duration("simulation_duration", self.simulation_duration)
-        present = [v for v in VEHICLES if getattr(self, v) is not None]
-        if len(present) != 1:
-            allowed = " or ".join(f"'{v}'" for v in VEHICLES)
+        if len(self._present()) != 1:
+            allowed = " or ".join(f"'{v}'" for v in self.sections)
             raise ConfigError(f"exactly one of {allowed} is required")
         return self
 
 
-def vehicle(name: str) -> Vehicle:
-    """The registered vehicle ``name``; a :class:`ConfigError` lists the known ones."""
-    entry = VEHICLES.get(name)
-    if entry is None:
-        raise ConfigError(f"vehicle must be one of {list(VEHICLES)}, got {name!r}")
-    module, attribute = entry.split(":")
-    return getattr(importlib.import_module(module), attribute)
+def make_schema(vehicles: Mapping[str, Vehicle]) -> type[ScenarioBase]:
+    """The scenario dataclass of ``vehicles``: the fields of :class:`ScenarioBase`, then
+    ``<vehicle name>: <its section_type> | None = None`` for each."""
+    fields = []
+    for name, registered in vehicles.items():
+        section = registered.section_type
+        if not (isinstance(section, type) and dataclasses.is_dataclass(section)):
+            raise ConfigError(
+                f"vehicle {name!r}: section_type must be a dataclass, got {section!r}"
+            )
+        if any(isinstance(f.type, str) for f in dataclasses.fields(section)):
+            raise ConfigError(
+                f"vehicle {name!r}: the fields of {section.__name__} are annotated with strings "
+                "(from __future__ import annotations?); yaml_load_typed needs real types"
+            )
+        fields.append((name, section | None, dataclasses.field(default=None)))
+    schema = dataclasses.make_dataclass(
+        "Scenario", fields, bases=(ScenarioBase,), namespace={"sections": tuple(vehicles)}
+    )
+    schema.__module__ = __name__  # pickled by reference: Dask workers get campaign scenarios
+    schema.__doc__ = "A scenario file: ``name`` and exactly one vehicle section are required."
+    return schema
 
 
-def vehicle_of(scenario: Scenario) -> Vehicle:
+@functools.cache
+def scenario_schema() -> type[ScenarioBase]:
+    """:data:`Scenario`: the schema of the registered vehicles (:func:`make_schema`)."""
+    return make_schema(registered_vehicles())
+
+
+def __getattr__(name: str) -> Any:
+    """``Scenario``: the schema of :func:`scenario_schema`, made on first use, so that importing
+    this module loads no vehicle."""
+    if name == "Scenario":
+        return scenario_schema()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def vehicle_of(scenario: ScenarioBase) -> Vehicle:
     """The vehicle a scenario flies."""
     return vehicle(scenario.kind)
 
 
-def simulator_settings(scenario: Scenario) -> SimulatorSettings:
+def simulator_settings(scenario: ScenarioBase) -> SimulatorSettings:
     """The scenario's integrator settings, or its vehicle's default."""
     return scenario.simulator or scenario.section.default_simulator()
 
@@ -116,7 +207,7 @@ def scenario_path(name_or_path: str | os.PathLike[str]) -> Path:
     )
 
 
-def load_scenario(path: str | os.PathLike[str], *, kind: str | None = None) -> Scenario:
+def load_scenario(path: str | os.PathLike[str], *, kind: str | None = None) -> ScenarioBase:
     """Load and validate a scenario file (a path, or a shipped scenario's name); raise
     :class:`ConfigError` naming the bad field, or when ``kind`` is given and the file is a
     scenario of another vehicle."""
@@ -131,9 +222,9 @@ def load_scenario(path: str | os.PathLike[str], *, kind: str | None = None) -> S
     return scenario
 
 
-def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+def parse_scenario(text: str, source: str = "<string>") -> ScenarioBase:
     """Parse scenario YAML text (see :func:`load_scenario`)."""
-    raw, scenario = load_typed(Scenario, text, source, what="scenario", required=("name",))
+    raw, scenario = load_typed(scenario_schema(), text, source, what="scenario", required=("name",))
     if scenario.simulator is not None:  # named fields over the vehicle's default
         default = scenario.section.default_simulator()
         named = {k: getattr(scenario.simulator, k) for k in raw["simulator"]}

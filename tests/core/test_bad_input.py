@@ -60,10 +60,10 @@ BAD_SCENARIOS = {
     "type mapping": (T + "  wind: 3\n", r"'tilt\.wind' must be a mapping of WindParams fields"),
     "type seed": ("name: t\nrandom_seed: '1'\ntilt: {}\n", r"'random_seed' must be of type int"),
     "missing name": ("tilt: {}\n", r"missing required field 'name'"),
-    "missing kind": ("name: t\n", r"exactly one of 'tilt' or 'illumination' is required"),
+    "missing kind": ("name: t\n", r"exactly one of 'illumination' or 'tilt' is required"),
     "both kinds": (
         "name: t\ntilt: {}\nillumination: {}\n",
-        r"exactly one of 'tilt' or 'illumination'",
+        r"exactly one of 'illumination' or 'tilt'",
     ),
     # zero or negative physical parameters, periods and horizons
     "mass zero": (T + "  vehicle: {mass_kg: 0.0}\n", r"tilt\.vehicle\.mass_kg must be > 0, got 0"),

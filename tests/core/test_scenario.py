@@ -33,7 +33,7 @@ def test_override_keeps_sibling_defaults():
     ("text", "message"),
     [
         ("tilt: {}\n", "missing required field 'name'"),
-        ("name: t\n", "exactly one of 'tilt' or 'illumination'"),
+        ("name: t\n", "exactly one of 'illumination' or 'tilt'"),
         ("name: t\ntilt: {vehicle: {masss: 1}}\n", r"unknown key 'tilt.vehicle.masss'"),
         ("name: t\nbogus: 1\ntilt: {}\n", "unknown key 'bogus'"),
         ("name: t\ntilt: {vehicle: {mass_kg: heavy}}\n", "'tilt.vehicle.mass_kg' must be of type"),

@@ -264,6 +264,13 @@ def test_campaign_on_two_dask_workers_matches_the_tiltquad_command(tmp_path: Pat
         assert d["worker"] != i["worker"]
 
 
+@runs_script("scenarios.py")
+def test_scenarios_lists_the_shipped_files(tmp_path: Path) -> None:
+    stdout = run_script("scenarios.py", cwd=tmp_path).stdout
+    for path in DIAGRAMS.glob("*.yaml"):
+        assert f"  {path.stem} " in stdout, path.name
+
+
 def test_every_script_has_a_subprocess_test() -> None:
     scripts = sorted(path.name for path in SCRIPTS.glob("*.py"))
     assert scripts == sorted(TESTED)

@@ -37,7 +37,7 @@ from tiltquad_drake.core.errors import ConfigError
 from tiltquad_drake.core.limits import MAX_CAMPAIGN_RUNS
 from tiltquad_drake.core.scenario import key_text
 from tiltquad_drake.core.validation import plain_number
-from tiltquad_drake.vehicles import VEHICLES, Scenario, vehicle
+from tiltquad_drake.vehicles import Scenario, vehicle, vehicle_names
 
 OFFSET_AXES = ("dx_m", "dy_m", "dz_m")
 # Bump when the meaning of a stored result changes, so old results are not reused.
@@ -73,14 +73,14 @@ def axes_of(kind: str) -> dict[str, Callable[[Any, Scenario], list[Choice]]]:
 
 def all_axes() -> list[str]:
     """Every axis name of every registered vehicle (the keys a group may have)."""
-    return list(dict.fromkeys(a for kind in VEHICLES for a in axes_of(kind)))
+    return list(dict.fromkeys(a for kind in vehicle_names() for a in axes_of(kind)))
 
 
 def build_axis(axis: str, value: Any, base: Scenario) -> list[Choice]:
     """The choices of one axis of a group (raises :class:`ConfigError` naming the sub-field)."""
     axes = axes_of(base.kind)
     if axis not in axes:
-        owners = " or ".join(k for k in VEHICLES if axis in axes_of(k))
+        owners = " or ".join(k for k in vehicle_names() if axis in axes_of(k))
         raise ConfigError(f"applies to {owners} scenarios only, the base scenario is {base.kind!r}")
     return axes[axis](value, base)
 

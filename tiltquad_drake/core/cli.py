@@ -1,5 +1,5 @@
-"""The ``tiltquad`` command: ``simulate``, ``replay``, ``campaign``, ``render-diagrams`` and
-each vehicle's own commands (``compare``, ``compare-illumination``).
+"""The ``tiltquad`` command: ``simulate``, ``replay``, ``campaign``, ``render-diagrams``,
+``scenarios`` and each vehicle's own commands (``compare``, ``compare-illumination``).
 
 The scripts in ``scripts/`` are three-line wrappers of these subcommands. Every bad flag value
 or scenario gives one error line on stderr and exit code 2.
@@ -8,7 +8,6 @@ or scenario gives one error line on stderr and exit code 2.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
 import sys
@@ -17,16 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from tiltquad_drake.core.errors import ConfigError
+from tiltquad_drake.core.vehicle import Command
 
 #: Default output root, relative to the working directory.
 OUT_ROOT = Path("out")
-#: Subcommands that are not a vehicle's: name -> "module:function(argv, prog)".
-COMMANDS = {
-    "simulate": "tiltquad_drake.core.cli:simulate_main",
-    "replay": "tiltquad_drake.viz.replay:main",
-    "campaign": "tiltquad_drake.campaign.cli:main",
-    "render-diagrams": "tiltquad_drake.core.graphviz:main",
-}
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -141,12 +134,12 @@ def unhealthy_warning(prog: str, metrics: dict[str, Any]) -> str | None:
 
 def scenario_flags() -> dict[str, tuple[str, str, dict]]:
     """The registered vehicles' ``simulate`` flags: flag -> (vehicle, field path, kwargs)."""
-    from tiltquad_drake.vehicles import VEHICLES, vehicle
+    from tiltquad_drake.vehicles import registered_vehicles
 
     return {
         flag: (kind, field, options)
-        for kind in VEHICLES
-        for flag, (field, options) in vehicle(kind).scenario_flags.items()
+        for kind, contract in registered_vehicles().items()
+        for flag, (field, options) in contract.scenario_flags.items()
     }
 
 
@@ -280,13 +273,51 @@ def _simulate(args: argparse.Namespace, prog: str) -> int:
     return 1 if unwritten else 0
 
 
-def commands() -> dict[str, str]:
+def replay_main(argv: Sequence[str] | None = None, prog: str = "tiltquad replay") -> int:
+    """``tiltquad replay`` (:func:`tiltquad_drake.viz.replay.main`)."""
+    from tiltquad_drake.viz.replay import main as replay
+
+    return replay(argv, prog=prog)
+
+
+def campaign_main(argv: Sequence[str] | None = None, prog: str = "tiltquad campaign") -> int:
+    """``tiltquad campaign`` (:func:`tiltquad_drake.campaign.cli.main`)."""
+    from tiltquad_drake.campaign.cli import main as campaign
+
+    return campaign(None if argv is None else list(argv), prog=prog)
+
+
+def render_main(argv: Sequence[str] | None = None, prog: str = "tiltquad render-diagrams") -> int:
+    """``tiltquad render-diagrams`` (:func:`tiltquad_drake.core.graphviz.main`)."""
+    from tiltquad_drake.core.graphviz import main as render
+
+    return render(None if argv is None else list(argv), prog=prog)
+
+
+def scenarios_main(argv: Sequence[str] | None = None, prog: str = "tiltquad scenarios") -> int:
+    """``tiltquad scenarios`` (:func:`tiltquad_drake.core.catalog.main`)."""
+    from tiltquad_drake.core.catalog import main as catalog
+
+    return catalog(argv, prog=prog)
+
+
+#: Subcommands that are not a vehicle's.
+COMMANDS: dict[str, Command] = {
+    "simulate": Command("simulate a scenario (a file, or a shipped name)", simulate_main),
+    "replay": Command("replay a saved run (log.npz) in Meshcat, or export HTML", replay_main),
+    "campaign": Command("run a robustness campaign (diagrams/campaign_*.yaml)", campaign_main),
+    "render-diagrams": Command("regenerate the Graphviz files diagrams/*.dot", render_main),
+    "scenarios": Command("list the shipped scenarios and campaigns", scenarios_main),
+}
+
+
+def commands() -> dict[str, Command]:
     """Every subcommand: the generic ones and those the registered vehicles add."""
-    from tiltquad_drake.vehicles import VEHICLES, vehicle
+    from tiltquad_drake.vehicles import registered_vehicles
 
     table = dict(COMMANDS)
-    for name in VEHICLES:
-        table.update(vehicle(name).commands)
+    for contract in registered_vehicles().values():
+        table.update(contract.commands)
     return table
 
 
@@ -295,8 +326,16 @@ def command(name: str) -> Callable[..., int]:
     table = commands()
     if name not in table:
         raise ConfigError(f"command must be one of {sorted(table)}, got {name!r}")
-    module, function = table[name].split(":")
-    return getattr(importlib.import_module(module), function)
+    return table[name].main
+
+
+def help_text(table: dict[str, Command]) -> str:
+    """``tiltquad --help``: the usage line, then one line per subcommand."""
+    width = max(map(len, table)) + 2
+    lines = ["usage: tiltquad COMMAND [ARGS]", "", "commands:"]
+    lines += [f"  {name:<{width}}{table[name].summary}" for name in sorted(table)]
+    lines += ["", "Run 'tiltquad COMMAND --help' for a command's arguments."]
+    return "\n".join(lines)
 
 
 def run_command(name: str, prog: str) -> int:
@@ -318,12 +357,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(argv: list[str]) -> int:
-    names = sorted(commands())
-    if not argv or argv[0] in ("-h", "--help"):
-        print(f"usage: tiltquad {{{','.join(names)}}} [ARGS]\n\n"
-              "Run 'tiltquad COMMAND --help' for a command's arguments.")  # fmt: skip
-        return 0 if argv else 2
     try:
+        table = commands()  # a vehicle entry point that cannot be loaded: one line
+        if not argv or argv[0] in ("-h", "--help"):
+            print(help_text(table))
+            return 0 if argv else 2
         entry = command(argv[0])
     except ConfigError as exc:
         return fail("tiltquad", str(exc))

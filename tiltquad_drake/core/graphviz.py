@@ -42,12 +42,12 @@ def normalized_graphviz(diagram: Diagram) -> str:
 
 def diagram_names() -> dict[str, tuple[str, str]]:
     """Every rendering the registered vehicles keep: name -> (vehicle, scenario file stem)."""
-    from tiltquad_drake.vehicles import VEHICLES, vehicle
+    from tiltquad_drake.vehicles import registered_vehicles
 
     return {
         name: (kind, stem)
-        for kind in VEHICLES
-        for name, stem in vehicle(kind).rendered_diagrams.items()
+        for kind, contract in registered_vehicles().items()
+        for name, stem in contract.rendered_diagrams.items()
     }
 
 

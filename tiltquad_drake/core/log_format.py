@@ -92,12 +92,12 @@ def _read_members(
     except (ValueError, RecursionError) as exc:
         reason = " ".join(str(exc).split())[:200]
         raise ConfigError(f"{where}: 'meta' is not valid JSON ({reason})") from None
-    from tiltquad_drake.vehicles import VEHICLES, vehicle
+    from tiltquad_drake.vehicles import vehicle, vehicle_names
 
     kind = meta.get("kind") if isinstance(meta, dict) else None
-    if not isinstance(kind, str) or kind not in VEHICLES:
+    if not isinstance(kind, str) or kind not in vehicle_names():
         raise ConfigError(
-            f"{where}: meta.kind must be one of {list(VEHICLES)}, got {plain_number(kind)}"
+            f"{where}: meta.kind must be one of {list(vehicle_names())}, got {plain_number(kind)}"
         )
     known = vehicle(kind).log_keys | {"time"}
     for name in members:

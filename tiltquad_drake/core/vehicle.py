@@ -2,22 +2,34 @@
 
 The command line, campaigns, replay and the diagram renderings never branch on a vehicle's
 name: they look the vehicle up in :mod:`tiltquad_drake.vehicles` and call these methods. A new
-vehicle is a package with one :class:`Vehicle` subclass, registered there.
+vehicle is a package with one :class:`Vehicle` subclass, registered as an entry point of the
+group ``tiltquad.vehicles`` (``docs/architecture.md``).
 """
 
 from __future__ import annotations
 
 import abc
 import dataclasses
-import importlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
+from tiltquad_drake.core.errors import ConfigError
+
 #: Called with the simulated time (s) as a run advances.
 Progress = Callable[[float], None]
+
+
+@dataclasses.dataclass(frozen=True)
+class Command:
+    """A ``tiltquad`` subcommand: its line in ``tiltquad --help`` and its entry function
+    ``main(argv, prog=...) -> exit code`` (which imports what it needs when called)."""
+
+    summary: str
+    main: Callable[..., int]
 
 
 @dataclasses.dataclass
@@ -50,37 +62,20 @@ class CampaignColumns:
     scatter_groups: Mapping[str, tuple[str, ...]] = dataclasses.field(default_factory=dict)
 
 
-def _function(entry: str) -> Callable[..., Any]:
-    """The function named by ``"module:function"``, imported on first use."""
-    module, function = entry.split(":")
-    return getattr(importlib.import_module(module), function)
-
-
 class Vehicle(abc.ABC):
-    """One vehicle: its diagram, run, log checks, campaign and replay.
+    """One vehicle: its scenario section, diagram, run, log checks, campaign and replay.
 
-    Its scenario section (a dataclass in ``<vehicle>/scenario.py``) provides
-    ``default_simulator()``, the integrator settings of a scenario that names none. The run,
-    the recording and the live playback are the vehicle's own functions, named as
-    ``"module:function"`` and imported on first use (so loading a scenario imports no
-    simulation), with the signatures of :meth:`run`, :meth:`publish` and :meth:`play_live`.
+    The methods that need the vehicle's simulation (:meth:`run`, :meth:`publish`,
+    :meth:`play_live`, :meth:`campaign_module`) import it inside their bodies, so that loading
+    the registry or a scenario imports no simulation.
     """
 
-    #: The scenario file's section and the log's ``meta["kind"]`` ("tilt", "illumination").
+    #: The entry-point name: the scenario file's section and the log's ``meta["kind"]``.
     name: str
-    #: ``run(scenario, out_dir, *, duration_s, progress, figures, replay, meshcat)``.
-    runner: str
-    #: ``publish(meshcat, signals, meta, *, html_path, fps)``.
-    publisher: str
-    #: ``play_live(meshcat, signals, meta, *, speed)``.
-    player: str
     #: The Graphviz renderings kept in ``diagrams/``: rendered name -> scenario file stem.
     rendered_diagrams: Mapping[str, str] = {}
-    #: The module of the vehicle's campaign parts: ``AXES``, ``CAMPAIGN_COLUMNS``,
-    #: ``parameters``, ``summarize_log`` and optionally ``summary``.
-    campaign_module: str
-    #: The vehicle's own ``tiltquad`` subcommands: name -> "module:function(argv, prog)".
-    commands: Mapping[str, str] = {}
+    #: The vehicle's own ``tiltquad`` subcommands: name -> :class:`Command`.
+    commands: Mapping[str, Command] = {}
     #: ``tiltquad simulate`` flags that override a field of this vehicle's section:
     #: flag -> (dotted field path in the section, ``add_argument`` keyword arguments).
     scenario_flags: Mapping[str, tuple[str, dict[str, Any]]] = {}
@@ -91,10 +86,20 @@ class Vehicle(abc.ABC):
     #: summary; every metric is in the file), after completed, times and the controller's health.
     summary_keys: tuple[str, ...] = ("controller_healthy",)
 
+    @property
+    @abc.abstractmethod
+    def section_type(self) -> type:
+        """The dataclass of the vehicle's scenario section (the ``name:`` mapping of a scenario
+        file). ``yaml_load_typed`` reads its field types, so they must be real types (no
+        ``from __future__ import annotations`` in its module). It provides
+        ``default_simulator()``, the integrator settings of a scenario that names none, and
+        ``validate()``."""
+
     @abc.abstractmethod
     def build_diagram(self, scenario: Any, *, meshcat: Any = None) -> Any:
         """The scenario's closed loop; ``.diagram`` is the Drake ``Diagram``."""
 
+    @abc.abstractmethod
     def run(
         self,
         scenario: Any,
@@ -110,20 +115,17 @@ class Vehicle(abc.ABC):
         figures and ``replay.html`` into ``out_dir``. An exception inside the simulation stops
         the run, not the program: the log and metrics are written up to there, with
         ``completed: false`` and the reason in ``failure``."""
-        return _function(self.runner)(
-            scenario,
-            Path(out_dir),
-            duration_s=duration_s,
-            progress=progress,
-            figures=figures,
-            replay=replay,
-            meshcat=meshcat,
-        )
 
     @abc.abstractmethod
     def check_log(self, signals: Mapping[str, np.ndarray], where: str) -> None:
         """Raise :class:`~tiltquad_drake.core.errors.ConfigError` (prefixed by ``where``) if a
         loaded log lacks a signal this vehicle's tools read, or has it in the wrong shape."""
+
+    def campaign_module(self) -> ModuleType | None:
+        """The module of the vehicle's campaign parts (``AXES``, ``CAMPAIGN_COLUMNS``,
+        ``parameters``, ``summarize_log`` and optionally ``summary``), imported when asked;
+        None: the vehicle has no campaigns."""
+        return None
 
     def summarize_log(
         self, log: Mapping[str, np.ndarray], timing: Mapping[str, np.ndarray]
@@ -139,8 +141,9 @@ class Vehicle(abc.ABC):
 
     def campaign_axes(self) -> Mapping[str, Callable[[Any, Any], list]]:
         """Vehicle-specific campaign axes (the module's ``AXES``): name ->
-        builder(value, base) -> list of choices."""
-        return self._campaign().AXES
+        builder(value, base) -> list of choices; none for a vehicle without campaigns."""
+        module = self.campaign_module()
+        return {} if module is None else module.AXES
 
     def campaign_summary(self, ok_rows: list[dict[str, Any]]) -> dict[str, Any]:
         """Extra entries of a campaign's ``summary.json`` over its finished runs (the module's
@@ -153,8 +156,11 @@ class Vehicle(abc.ABC):
         """The campaign table's vehicle columns (the module's ``CAMPAIGN_COLUMNS``)."""
         return self._campaign().CAMPAIGN_COLUMNS
 
-    def _campaign(self) -> Any:
-        return importlib.import_module(self.campaign_module)
+    def _campaign(self) -> ModuleType:
+        module = self.campaign_module()
+        if module is None:
+            raise ConfigError(f"the {self.name!r} vehicle has no campaigns")
+        return module
 
     def publish(
         self,
@@ -166,8 +172,9 @@ class Vehicle(abc.ABC):
         fps: float | None = None,
     ) -> Any:
         """Record a saved log as a Meshcat animation (and ``replay.html`` when ``html_path``);
-        ``meshcat`` None records in a short-lived loopback server."""
-        return _function(self.publisher)(meshcat, signals, meta, html_path=html_path, fps=fps)
+        ``meshcat`` None records in a short-lived loopback server. A vehicle without a Meshcat
+        scene raises :class:`ConfigError`."""
+        raise ConfigError(f"the {self.name!r} vehicle has no Meshcat replay")
 
     def play_live(
         self,
@@ -177,5 +184,6 @@ class Vehicle(abc.ABC):
         *,
         speed: float = 1.0,
     ) -> int:
-        """Show a saved log in a live Meshcat at ``speed`` × real time; return frames shown."""
-        return _function(self.player)(meshcat, signals, meta, speed=speed)
+        """Show a saved log in a live Meshcat at ``speed`` × real time; return frames shown. A
+        vehicle without a Meshcat scene raises :class:`ConfigError`."""
+        raise ConfigError(f"the {self.name!r} vehicle has no Meshcat replay")

@@ -24,7 +24,6 @@ import dataclasses
 import json
 import math
 import pathlib
-import warnings
 from typing import Any
 
 import numpy as np
@@ -46,9 +45,6 @@ from tiltquad_drake.illumination.metrics import compute_metrics
 from tiltquad_drake.illumination.scenario import IlluminationScenario
 from tiltquad_drake.illumination.systems.plant import STATE_NAMES
 from tiltquad_drake.vehicles import Scenario, simulator_settings
-
-#: Module and function a Meshcat scene must provide to be wired in by ``run_illumination``.
-MESHCAT_HOOK = ("tiltquad_drake.illumination.scene.animation", "add_illumination_scene")
 
 
 def run_illumination(
@@ -191,20 +187,11 @@ def collect_log(
 
 
 def meshcat_decorator(meshcat: Any, min_illuminance_lx: float) -> Decorate | None:
+    """The diagram decoration that adds the live Meshcat scene (None without ``meshcat``)."""
     if meshcat is None:
         return None
-    import importlib
+    from tiltquad_drake.illumination.scene.animation import add_illumination_scene
 
-    module_name, func_name = MESHCAT_HOOK
-    try:
-        func = getattr(importlib.import_module(module_name), func_name)
-    except (ImportError, AttributeError):
-        warnings.warn(
-            f"no Meshcat scene for the illumination run yet ({module_name}.{func_name}); "
-            "running without visualisation",
-            stacklevel=3,
-        )
-        return None
-    return lambda builder, systems: func(
+    return lambda builder, systems: add_illumination_scene(
         builder, systems, meshcat, min_illuminance_lx=min_illuminance_lx
     )

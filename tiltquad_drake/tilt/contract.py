@@ -1,15 +1,18 @@
-"""The tilting quadrotor's vehicle contract (registered in :mod:`tiltquad_drake.vehicles`)."""
+"""The tilting quadrotor's vehicle contract: entry point ``tilt`` of the group
+``tiltquad.vehicles`` (``pyproject.toml``)."""
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.vehicle import Vehicle
+from tiltquad_drake.core.vehicle import Command, Progress, RunResult, Vehicle
 from tiltquad_drake.tilt.control.config import INPUT_TARGETS, SOLVERS, TERMINAL_COSTS
 
 #: Signals every tilting-quadrotor log has, with their widths (``docs/formats.md``).
@@ -55,6 +58,13 @@ OBSTACLE_LOG_SIGNALS: dict[str, int] = {
 }
 
 
+def compare(argv: Sequence[str] | None = None, prog: str = "tiltquad compare") -> int:
+    """``tiltquad compare`` (:func:`tiltquad_drake.tilt.compare.main`)."""
+    from tiltquad_drake.tilt.compare import main
+
+    return main(None if argv is None else list(argv), prog=prog)
+
+
 class TiltVehicle(Vehicle):
     """The tilting quadrotor with NMPC in the room."""
 
@@ -65,10 +75,7 @@ class TiltVehicle(Vehicle):
         "tilt_ekf": "tilt_ekf",
     }
     log_keys = frozenset({*LOG_SIGNALS, *OPTIONAL_LOG_SIGNALS, *OBSTACLE_LOG_SIGNALS})
-    runner = "tiltquad_drake.tilt.run:run_tilt"
-    publisher = "tiltquad_drake.tilt.scene.animation:publish_run"
-    player = "tiltquad_drake.tilt.scene.replay:play_live"
-    commands = {"compare": "tiltquad_drake.tilt.compare:main"}
+    commands = {"compare": Command("tilt: nominal, wind and noise runs side by side", compare)}
     summary_keys = (
         "controller_healthy", "estimator_healthy", "position_error_at_20s",
         "position_error_max_after_1s",
@@ -91,7 +98,17 @@ class TiltVehicle(Vehicle):
             },
         ),
     }
-    campaign_module = "tiltquad_drake.tilt.campaign"
+
+    @property
+    def section_type(self) -> type:
+        from tiltquad_drake.tilt.scenario import TiltScenario
+
+        return TiltScenario
+
+    def campaign_module(self) -> ModuleType:
+        from tiltquad_drake.tilt import campaign
+
+        return campaign
 
     def build_diagram(self, scenario: Any, *, meshcat: Any = None) -> Any:
         from tiltquad_drake.tilt.diagram import build_tilt_diagram
@@ -99,6 +116,49 @@ class TiltVehicle(Vehicle):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the path's clearance note: the run reports it
             return build_tilt_diagram(scenario.tilt, seed=scenario.random_seed, meshcat=meshcat)
+
+    def run(
+        self,
+        scenario: Any,
+        out_dir: Path,
+        *,
+        duration_s: float | None = None,
+        progress: Progress | None = None,
+        figures: bool = True,
+        replay: bool = True,
+        meshcat: Any = None,
+    ) -> RunResult:
+        from tiltquad_drake.tilt.run import run_tilt
+
+        return run_tilt(
+            scenario, Path(out_dir), duration_s=duration_s, progress=progress, figures=figures,
+            replay=replay, meshcat=meshcat,
+        )  # fmt: skip
+
+    def publish(
+        self,
+        meshcat: Any,
+        signals: Mapping[str, np.ndarray],
+        meta: Mapping[str, Any],
+        *,
+        html_path: str | Path | None = None,
+        fps: float | None = None,
+    ) -> Any:
+        from tiltquad_drake.tilt.scene.animation import publish_run
+
+        return publish_run(meshcat, signals, meta, html_path=html_path, fps=fps)
+
+    def play_live(
+        self,
+        meshcat: Any,
+        signals: Mapping[str, np.ndarray],
+        meta: Mapping[str, Any],
+        *,
+        speed: float = 1.0,
+    ) -> int:
+        from tiltquad_drake.tilt.scene.replay import play_live
+
+        return play_live(meshcat, signals, meta, speed=speed)
 
     def check_log(self, signals: Mapping[str, np.ndarray], where: str) -> None:
         n = signals["time"].size
