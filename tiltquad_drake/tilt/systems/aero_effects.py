@@ -5,10 +5,13 @@ from __future__ import annotations
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from tiltquad_drake.core.errors import ConfigError
-from tiltquad_drake.core.validation import check_input_vector, require_finite
+from tiltquad_drake.core.validation import check_input_vector, require_finite, require_positive
+from tiltquad_drake.tilt.config.room import RoomConfig
 from tiltquad_drake.tilt.dynamics import STATE_SIZE, TiltState
 from tiltquad_drake.tilt.params import TiltQuadParams
 
+#: The ceiling of the report's room (m), the default of :class:`AerodynamicEffects`.
+REPORT_CEILING_HEIGHT_M = RoomConfig().size_m[2]
 #: Default cap on the thrust factor, see :class:`AerodynamicEffects`.
 DEFAULT_MAX_FACTOR = 2.0
 # Index of p_z in the state. The force is scaled at every derivative evaluation, where building
@@ -106,7 +109,8 @@ class AerodynamicEffects(LeafSystem):
     NaN or infinite inputs raise :class:`~tiltquad_drake.core.errors.ConfigError` naming the port.
 
     ``ground_effect`` / ``ceiling_effect`` (default True) switch either effect off, for
-    ablation runs that show what each one does to the flight.
+    ablation runs that show what each one does to the flight. ``ceiling_height_m`` is the
+    room's (``tilt.room.size_m[2]``; the report's 4 m by default).
     """
 
     def __init__(
@@ -116,13 +120,14 @@ class AerodynamicEffects(LeafSystem):
         max_factor: float = DEFAULT_MAX_FACTOR,
         ground_effect: bool = True,
         ceiling_effect: bool = True,
+        ceiling_height_m: float = REPORT_CEILING_HEIGHT_M,
     ) -> None:
         super().__init__()
         self._params = (params if params is not None else TiltQuadParams()).validate()
         self._cap = _check_cap(max_factor)
         self._ground_on = bool(ground_effect)
         self._ceiling_on = bool(ceiling_effect)
-        self._ceiling = float(self._params.ceiling_height_m)
+        self._ceiling = require_positive("ceiling_height_m", ceiling_height_m)
         # Both factors are exactly 1 for 2ρ <= z and 2ρ <= h - z (the tests of the two factor
         # functions): _calc_wrench skips the calls there, i.e. in most of every flight.
         self._two_rho = 2.0 * float(self._params.rotor_radius_m)

@@ -129,12 +129,9 @@ class PlannerParams:
         """n_s + n_h: length of the reference table (1000 by default)."""
         return self.spline_sample_count + self.hold_sample_count
 
-    def validate(self, room: Room | None = None) -> Self:
-        """Raise :class:`ConfigError` naming the first invalid field; return self.
-
-        Waypoints must lie inside ``room``'s outer box (the default room if None).
-        """
-        room = DEFAULT_ROOM if room is None else room
+    def validate(self) -> Self:
+        """Raise :class:`ConfigError` naming the first invalid field; return self. (That the
+        waypoints lie in the room is the scenario's check: the room is its own section.)"""
         try:
             wps = np.asarray(self.waypoints_m, dtype=float)
         except (TypeError, ValueError):
@@ -146,14 +143,6 @@ class PlannerParams:
                 f"waypoints_m must be a list of at least 2 [x, y, z] points, got shape {wps.shape}"
             )
         require_finite("waypoints_m", wps)
-        lo, hi = room.bounds_min_m, room.bounds_max_m
-        for i, wp in enumerate(wps):
-            if np.any(wp < lo) or np.any(wp > hi):
-                raise ConfigError(
-                    f"waypoints_m[{i}] = {wp.tolist()} is outside the room: "
-                    f"allowed x in [{lo[0]}, {hi[0]}], y in [{lo[1]}, {hi[1]}], "
-                    f"z in [{lo[2]}, {hi[2]}] m"
-                )
         times = np.asarray(self.waypoint_times_s, dtype=float)
         if times.shape != (wps.shape[0],):
             raise ConfigError(
@@ -263,7 +252,7 @@ class WaypointPlanner(LeafSystem):
         super().__init__()
         self._params = params = PlannerParams() if params is None else params
         self._room = room = DEFAULT_ROOM if room is None else room
-        params.validate(room)
+        params.validate()
         Ts = float(params.sample_period_s)
         times = np.asarray(params.waypoint_times_s, dtype=float)
         self._t0 = float(times[0])
