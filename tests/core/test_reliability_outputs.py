@@ -31,6 +31,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers.commands import console_script
 from tiltquad_drake.core import output
 from tiltquad_drake.core.cli import simulate_main
 from tiltquad_drake.core.interrupts import Interrupted
@@ -38,7 +39,7 @@ from tiltquad_drake.viz.recording import GENERATOR_TAG
 
 REPO = Path(__file__).resolve().parents[2]
 DIAGRAMS = REPO / "diagrams"
-TILTQUAD = str(Path(sys.executable).with_name("tiltquad"))
+TILTQUAD = console_script("tiltquad")
 QUICK = ["--no-figures", "--no-replay", "--quiet"]
 OPEN_LOOP = ["simulate", "tilt_open_loop", "--duration", "0.3"]
 
@@ -92,17 +93,23 @@ def run_dir(tmp_path_factory) -> Path:
 # ---------------------------------------------------------------------------------------------
 
 
-def test_class1_html_is_never_an_input(run_dir, tmp_path):
+@pytest.mark.parametrize("how", ["as given", "symbolic link", "hard link"])
+def test_class1_html_is_never_an_input(run_dir, tmp_path, how):
     """Class 1, output files: --html naming the log being replayed (as given, through a
     symbolic link, or through a hard link) is one line and exit 2, --force or not; the log is
     unchanged."""
     log = run_dir / "log.npz"
     before = log.read_bytes()
-    (tmp_path / "link.npz").symlink_to(log)
-    os.link(log, tmp_path / "hard.npz")
-    for html in (log, tmp_path / "link.npz", tmp_path / "hard.npz"):
-        done = tiltquad("replay", str(log), "--html", str(html), "--force")
-        assert "an input of this command" in one_line(done, 2)
+    html = {"as given": log, "symbolic link": tmp_path / "link.npz"}.get(how, tmp_path / "hard.npz")
+    if how == "symbolic link":
+        html.symlink_to(log)
+    elif how == "hard link":
+        try:
+            os.link(log, html)
+        except OSError as exc:  # a file system without hard links, or another device
+            pytest.skip(f"cannot hard-link {log} to {html} here: {exc}")
+    done = tiltquad("replay", str(log), "--html", str(html), "--force")
+    assert "an input of this command" in one_line(done, 2)
     assert log.read_bytes() == before
 
 
@@ -267,29 +274,24 @@ def test_class1_out_through_a_symbolic_link_is_followed(tmp_path):
 # ---------------------------------------------------------------------------------------------
 
 
-def _signal_when(out: Path, pattern: str, sig: int, args: list[str], stderr_line: str = ""):
-    """Run ``tiltquad ARGS``; once a file matching ``pattern`` is in its temporary folder (or
-    ``stderr_line`` was printed), send ``sig``; return (exit code, stderr)."""
+def _signal_when(out: Path, pattern: str, sig: int, args: list[str]) -> tuple[int, str]:
+    """Run ``tiltquad ARGS``; once a file matching ``pattern`` is in its temporary folder, send
+    ``sig``; return (exit code, stderr)."""
     process = subprocess.Popen(
         [TILTQUAD, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=REPO
     )
-    seen = ""
     try:
         deadline = time.monotonic() + 240
-        if stderr_line:
-            while stderr_line not in seen and time.monotonic() < deadline:
-                seen += process.stderr.readline()
-        else:
-            stage = f"{glob.escape(str(out.parent))}/.{glob.escape(out.name)}.tmp-*/{pattern}"
-            while not glob.glob(stage) and process.poll() is None:
-                assert time.monotonic() < deadline, "the file never appeared"
-                time.sleep(0.01)
+        stage = f"{glob.escape(str(out.parent))}/.{glob.escape(out.name)}.tmp-*/{pattern}"
+        while not glob.glob(stage) and process.poll() is None:
+            assert time.monotonic() < deadline, "the file never appeared"
+            time.sleep(0.01)
         process.send_signal(sig)
-        _, rest = process.communicate(timeout=120)
+        _, stderr = process.communicate(timeout=120)
     finally:
         if process.poll() is None:
             process.kill()
-    return process.returncode, seen + rest
+    return process.returncode, stderr
 
 
 @pytest.mark.parametrize(
@@ -317,20 +319,44 @@ def test_class1_a_signal_while_the_figures_are_drawn_keeps_the_run(sig, code, na
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
-def test_class1_a_signal_while_the_replay_is_recorded_keeps_the_run(tmp_path):
-    """Class 1, signals after the simulation: SIGTERM while replay.html is recorded (the
-    short-lived Meshcat server has started) keeps the log and metrics, for both vehicles."""
-    for scenario in ("tilt_open_loop", "illumination_constrained"):
-        out = tmp_path / scenario
-        args = ["simulate", scenario, "--duration", "0.5", "--out", str(out), "--no-figures"]
-        code, stderr = _signal_when(out, "", signal.SIGTERM, args, "Meshcat listening")
-        assert code == 143, stderr
-        assert (
-            f"interrupted (SIGTERM); the log and metrics are in {out}; stopped while writing "
-            "replay.html" in stderr
-        )
-        assert "Traceback" not in stderr
-        assert sorted(p.name for p in out.iterdir()) == ["log.npz", "metrics.json", "timing.npz"]
+@pytest.mark.parametrize(
+    "scenario, module, name, sig",
+    [
+        ("tilt_open_loop", "tiltquad_drake.tilt.scene.animation", "publish_run", signal.SIGTERM),
+        ("illumination_constrained", "tiltquad_drake.illumination.scene.animation",
+         "publish_illumination_run", signal.SIGINT),
+    ],
+    ids=["tilt SIGTERM", "illumination SIGINT"],
+)  # fmt: skip
+def test_class1_a_signal_while_the_replay_is_recorded_keeps_the_run(
+    scenario, module, name, sig, tmp_path, monkeypatch, capsys
+):
+    """Class 1, signals after the simulation: a signal while replay.html is recorded (sent by
+    the recorder to its own process, so it lands there) keeps the log, metrics and figures,
+    for both vehicles: exit 130 / 143, one line naming replay.html."""
+    import importlib
+
+    animation = importlib.import_module(module)
+    real = getattr(animation, name)
+
+    def record_and_signal(*args, **kwargs):
+        os.kill(os.getpid(), sig)  # the handler raises here, in the recording
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(animation, name, record_and_signal)
+    out = tmp_path / "run"
+    code = simulate_main([scenario, "--duration", "0.3", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 128 + sig and len(err) == 1, err
+    label = "Ctrl-C" if sig == signal.SIGINT else "SIGTERM"
+    assert err[0] == (
+        f"tiltquad simulate: interrupted ({label}); the log and metrics are in {out}; stopped "
+        "while writing replay.html"
+    )
+    kept = {p.name for p in out.iterdir()}
+    assert {"log.npz", "metrics.json", "timing.npz"} <= kept and "replay.html" not in kept
+    assert any(n.endswith(".png") for n in kept)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
 
 
 def test_class1_a_signal_while_the_log_is_written_is_held_until_it_is(tmp_path, monkeypatch):

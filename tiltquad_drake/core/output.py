@@ -401,6 +401,7 @@ class OutputFolder:
         self.real = real
         self.stage = stage
         self.kept = False
+        self.swapped = False
         self.unwritten: list[tuple[str, str]] = []
         self.note = f"the log and metrics are in {target}"
         self.writing: str | None = None
@@ -410,14 +411,18 @@ class OutputFolder:
     @contextlib.contextmanager
     def essentials(self, what: str = "the log and metrics") -> Iterator[None]:
         """Write ``what`` in the block: a signal is held until it is written (a second one
-        stops at once); a write error is an :class:`OutputError` (nothing kept)."""
+        stops at once); a write error is an :class:`OutputError` saying what was kept (nothing,
+        unless something was kept before)."""
         with deferred_interrupts():
             try:
                 yield
             except OSError as exc:
+                if not self.kept:
+                    kept = f"{self.target} was left as it was"
+                else:  # a comparison's runs: swapped in all the same
+                    kept = self.describe(self.stage) if self.describe else self.note
                 raise OutputError(
-                    f"could not write {what} into {self.target}: {_reason(exc)}; "
-                    f"{self.target} was left as it was"
+                    f"could not write {what} into {self.target}: {_reason(exc)}; {kept}"
                 ) from exc
             self.kept = True
 
@@ -506,42 +511,54 @@ def output_folder(
         os.chmod(stage, 0o777 & ~_umask())
         output = OutputFolder(shown, real, stage)
         _stack().append(output)
-        committed = False
         try:
             try:
                 yield output
             except BaseException as exc:
                 if not output.kept:
                     raise
-                _commit(output)
-                committed = True
-                if isinstance(exc, KeyboardInterrupt):
-                    note = output.describe(real) if output.describe else output.note
-                    if output.writing is not None:
-                        note += f"; stopped while writing {output.writing}"
-                    raise Interrupted(signal_of(exc), note) from None
+                stop = exc
+                try:
+                    _commit(output)
+                except KeyboardInterrupt as late:  # held during the swap, raised after it
+                    stop = late
+                if isinstance(stop, KeyboardInterrupt):
+                    raise Interrupted(signal_of(stop), _kept_note(output)) from None
                 raise
-            _commit(output)
-            committed = True
+            try:
+                _commit(output)
+            except KeyboardInterrupt as late:  # held during the swap: the outputs are in place
+                raise Interrupted(signal_of(late), _kept_note(output)) from None
         finally:
             _stack().remove(output)
-            if committed:
+            if output.swapped:
                 for outer in _stack():
                     if _inside(real, outer.stage):
                         outer.kept = True
-            if committed or not output.kept:
+            if output.swapped or not output.kept:
                 shutil.rmtree(stage, ignore_errors=True)
 
 
+def _kept_note(output: OutputFolder) -> str:
+    """What an interruption of ``output`` kept, as its line says it."""
+    note = output.describe(output.real) if output.describe else output.note
+    if output.writing is not None:
+        note += f"; stopped while writing {output.writing}"
+    return note
+
+
 def _commit(output: OutputFolder) -> None:
-    """Swap the stage in; a failure keeps the stage and says where it is."""
-    try:
-        swap_in(output.stage, output.real)
-    except OSError as exc:
-        raise OutputError(
-            f"could not move the finished outputs into {output.target}: {_reason(exc)}; they "
-            f"are in {output.stage}"
-        ) from exc
+    """Swap the stage in, signals held (the two renames are never cut apart); a failure keeps
+    the stage and says where it is."""
+    with deferred_interrupts():
+        try:
+            swap_in(output.stage, output.real)
+        except OSError as exc:
+            raise OutputError(
+                f"could not move the finished outputs into {output.target}: {_reason(exc)}; "
+                f"they are in {output.stage}"
+            ) from exc
+        output.swapped = True
 
 
 @contextlib.contextmanager
