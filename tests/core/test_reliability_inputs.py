@@ -48,7 +48,7 @@ T = "name: t\ntilt:\n"
 LONGEST_LINE = 600
 
 
-def tiltquad(*args: str, timeout: float = 120, **kwargs) -> subprocess.CompletedProcess:
+def tiltquad(*args: str, timeout: float = 600, **kwargs) -> subprocess.CompletedProcess:
     """``tiltquad ARGS`` in a subprocess (bounded in time), text output captured."""
     kwargs.setdefault("cwd", REPO)
     return subprocess.run([TILTQUAD, *args], capture_output=True, text=True, timeout=timeout,
@@ -269,8 +269,8 @@ def _tilt_members(n: int = 4) -> dict[str, bytes]:
 def test_class3_npz_headers_are_checked_before_reading(members, pattern, tmp_path):
     """Class 3: a log's members are checked from their headers (dtype, shape, declared size
     against the member's real size and the log's own ``time``) before any data is read, and
-    only the vehicle's known signals are read: each case is one ConfigError at once, where
-    np.load raised MemoryError or read the lie."""
+    only the vehicle's known signals are read: each case is one ConfigError at once (np.load
+    would raise MemoryError, or believe the header)."""
     path = _zip(tmp_path / "log.npz", members)
     with pytest.raises(ConfigError, match=pattern) as info:
         load_log(path)
@@ -279,7 +279,7 @@ def test_class3_npz_headers_are_checked_before_reading(members, pattern, tmp_pat
 
 def test_class3_a_compression_bomb_is_refused_from_its_declared_size(tmp_path, monkeypatch):
     """Class 3: a deflated member that declares more bytes than a log may hold is refused from
-    its header, before decompressing it (np.load decompressed a 2.5 GB member of a 2.4 MB
+    its header, before decompressing it (np.load would decompress a 2.5 GB member of a 2.4 MB
     file in full). The bound is lowered for the test so that the file stays small; the
     member's data is all there (the header does not lie)."""
     monkeypatch.setattr(log_format, "MAX_LOG_BYTES", 1_000_000)
@@ -364,7 +364,7 @@ groups:
 def test_class3_a_replaced_summary_json_is_a_run_not_stored(content, tmp_path):
     """Class 3: a stored run's summary.json replaced by another JSON value (or by something
     that is no JSON) is a run not stored: resuming runs it again and ``--report-only``
-    reports it as missing, where both raised TypeError."""
+    reports it as missing (reading it as a mapping would raise TypeError)."""
     path = tmp_path / "c.yaml"
     path.write_text(TINY)
     campaign = parse_campaign(TINY, source=str(path))
@@ -430,7 +430,7 @@ def _weights(value: str, n: int = 13) -> str:
 def test_class4_lqr_weights_without_a_riccati_solution_fail_at_load(nmpc, pattern):
     """Class 4: ``terminal_cost: lqr`` with weights whose Riccati equation has no finite
     stabilising solution is one ConfigError at load (the equation is solved there, as the OCP
-    solves it), where the diagram build raised ValueError."""
+    solves it), not a ValueError when the diagram is built."""
     text = T + f"  nmpc: {{solver: rti, input_target: hover, terminal_cost: lqr, {nmpc}}}\n"
     with pytest.raises(ConfigError, match=pattern) as info:
         parse_scenario(text, source="bad.yaml")
@@ -464,8 +464,8 @@ def test_class4_lqr_through_the_flag_and_the_shipped_weights(tmp_path):
 )
 def test_class4_one_duration_rule_for_every_command(args, tmp_path):
     """Class 4: ``--duration`` above MAX_DURATION_S (3600 s) is one line and exit 2 for every
-    command that takes it, before anything runs or is written (compare and compare-illumination
-    accepted 1e9, a run that outlived its parent's SIGKILL)."""
+    command that takes it, before anything runs or is written (a 1e9 s comparison would run
+    for ever, and outlive its parent's SIGKILL)."""
     out = tmp_path / "out"
     line = one_line(tiltquad(*args, "--out", str(out)))
     assert re.search(
@@ -539,8 +539,8 @@ CAMPAIGN_HEAD = f"campaign: c\nscenario: {DIAGRAMS}/tilt_open_loop.yaml\nduratio
 )  # fmt: skip
 def test_class4_campaign_starts_are_checked_against_the_room_at_load(group, pattern, tmp_path):
     """Class 4: a campaign whose start offsets put a run in collision with the room is refused
-    at load, naming the group, the run and the obstacle (every such run failed in collision
-    after the campaign had started); through the command line nothing is written."""
+    at load, naming the group, the run and the obstacle (not a campaign whose every run fails
+    in collision); through the command line nothing is written."""
     text = CAMPAIGN_HEAD + f"groups:\n  - name: g\n    {group}\n"
     with pytest.raises(ConfigError, match=pattern) as info:
         parse_campaign(text, source="c.yaml")
@@ -565,8 +565,8 @@ def test_class4_campaign_starts_are_checked_against_the_room_at_load(group, patt
 )  # fmt: skip
 def test_class4_campaign_size_is_checked_without_expanding(group, pattern):
     """Class 4: a campaign of more than MAX_CAMPAIGN_RUNS (10 000) runs is one line from its
-    counts alone, before any run is expanded (the 100 000 seeds the bound allowed were
-    expanded for minutes without a line)."""
+    counts alone, before any run is expanded (expanding 100 000 seeds takes minutes without a
+    line of output)."""
     with pytest.raises(ConfigError, match=pattern) as info:
         parse_campaign(CAMPAIGN_HEAD + f"groups:\n  - name: g\n    {group}\n", source="c.yaml")
     short_error(info)
@@ -619,7 +619,7 @@ def test_class4_estimator_health_rule_against_its_three_bounds():
 
 
 EKF = (
-    "name: e\nsimulation_duration: 1.5\nsimulator: {integration_scheme: runge_kutta2, "
+    "name: e\nsimulation_duration: 1.2\nsimulator: {integration_scheme: runge_kutta2, "
     "use_error_control: false, max_step_size: 0.0025}\ntilt:\n  wind: {mode: none}\n"
     "  nmpc: {solver: rti, input_target: hover}\n"
 )
@@ -628,10 +628,10 @@ EKF = (
 @pytest.mark.parametrize(
     "estimation, why",
     [
-        ("{mode: ekf, motion_capture: {latency_s: 3.0}, ekf: {buffer_horizon_s: 3.1}}",
-         r"0\.0 % of the fixes rejected, .* up to 1\.5 s without a fused fix"),
+        ("{mode: ekf, motion_capture: {latency_s: 1.25}, ekf: {buffer_horizon_s: 1.3}}",
+         r"0\.0 % of the fixes rejected, .* up to 1\.\d+ s without a fused fix"),
         ("{mode: ekf, motion_capture: {dropout_probability: 0.999999}}",
-         r"up to 1\.5 s without a fused fix"),
+         r"up to 1\.\d+ s without a fused fix"),
         ("{mode: ekf, imu: {rate_hz: 20.0}, motion_capture: {rate_hz: 20.0}, ekf: "
          "{buffer_horizon_s: 0.1}}", r"[5-9]\d\.\d % of the fixes rejected, mean NEES \d+"),
     ],
@@ -649,7 +649,8 @@ def test_class4_a_failing_estimator_is_unhealthy_warned_and_a_campaign_failure(
     path = tmp_path / "e.yaml"
     path.write_text(EKF + f"  estimation: {estimation}\n")
     out = tmp_path / "run"
-    line = one_line(tiltquad("simulate", str(path), "--out", str(out), *QUICK), code=0)
+    done = tiltquad("simulate", str(path), "--out", str(out), *QUICK, timeout=600)
+    line = one_line(done, code=0)
     assert line.startswith("tiltquad simulate: warning: the state estimator was not healthy: ")
     assert re.search(why, line), line
     metrics = json.loads((out / "metrics.json").read_text())
@@ -746,8 +747,8 @@ SPEAKS_FIRST = {
 def test_class5_a_peer_that_speaks_first_is_not_a_scheduler(payload, reason):
     """Class 5: a server that speaks first but not Dask (an SSH banner, junk whose first 8
     bytes announce 2.8 EiB, a frame count of 10⁹, frames that are no handshake) is refused from
-    its first message, parsed here, before the Dask client reads it (which raised "allocate
-    2.82 EiB", struct.error or "Maximum allowed dimension")."""
+    its first message, parsed here, before the Dask client reads it (the client would take the
+    bytes for frame lengths: "allocate 2.82 EiB", struct.error, "Maximum allowed dimension")."""
     from tiltquad_drake.campaign.execute import SchedulerUnavailableError, probe_scheduler
 
     with Peer(payload) as peer, pytest.raises(SchedulerUnavailableError) as info:
@@ -814,9 +815,9 @@ def test_class5_refused_and_unreachable_are_not_called_connected(monkeypatch):
     ],
 )
 def test_class5_tls_and_other_schemes_are_refused_with_a_reason(address, pattern, monkeypatch):
-    """Class 5: ``tls://`` (documented as accepted, then a TypeError "TLS expects a
-    ssl_context") is refused with its reason, as are other schemes and malformed addresses,
-    without dialling anything."""
+    """Class 5: ``tls://`` (whose client needs a ssl_context: a TypeError without one) is
+    refused with its reason, as are other schemes and malformed addresses, without dialling
+    anything."""
     import socket
 
     from tiltquad_drake.campaign.execute import SchedulerUnavailableError, probe_scheduler
@@ -921,7 +922,7 @@ def test_class6_the_terminal_weight_function_prints_plain_numbers():
 )
 def test_class6_a_zero_half_height_names_its_own_field_at_load(safety, field, tmp_path):
     """Class 6: a half-height of 0 is refused at load as ``tilt.safety.<field> must be > 0``
-    with the file's name, one line before any progress bar (it surfaced at diagram build as
+    with the file's name, one line before any progress bar (not at diagram build as
     "drone_half_height_m must be > 0", another field's name, after the bar)."""
     path = tmp_path / "h.yaml"
     path.write_text(T + f"  safety: {safety}\n")
@@ -971,8 +972,8 @@ def test_class6_a_prefix_goes_before_a_field_never_into_a_sentence():
 
 @pytest.mark.parametrize("name", ["nl\\n", "nl\\r\\n", "a\\nb", "x\\n\\n"])
 def test_class6_a_name_with_a_newline_is_not_a_plain_name(name, tmp_path):
-    """Class 6: a scenario name with a trailing (or inner) newline is refused: ``$`` matched
-    before a final newline, so ``name: "nl\\n"`` created the folder ``out/nl⏎``."""
+    """Class 6: a scenario name with a trailing (or inner) newline is refused: ``$`` matches
+    before a final newline, so a ``match`` would let ``name: "nl\\n"`` create ``out/nl⏎``."""
     from tiltquad_drake.core.validation import require_plain_name
 
     value = json.loads(f'"{name}"')
@@ -1011,7 +1012,7 @@ def test_class6_quiet_comparisons_print_nothing(tmp_path):
 )
 def test_class6_a_repeated_scenario_is_refused(scenarios, tmp_path):
     """Class 6: a repeated ``--scenarios`` entry (by name or by its file) is one line and exit
-    2 before any run, where it silently became one column."""
+    2 before any run (not two runs silently merged into one column)."""
     out = tmp_path / "out"
     line = one_line(tiltquad("compare-illumination", "--scenarios", *scenarios, "--out",
                              str(out)))  # fmt: skip

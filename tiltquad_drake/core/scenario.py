@@ -252,7 +252,7 @@ def check_expansion(root: yaml.Node) -> int:
             raise YamlLimitError(
                 f"{where} stands for more than {MAX_YAML_VALUES} values once its aliases (*name) "
                 f"are expanded (at most {MAX_YAML_VALUES}, MAX_YAML_VALUES in "
-                "tiltquad_drake/core/scenario.py; a scenario has a few hundred)"
+                "tiltquad_drake/core/scenario.py; a scenario or campaign file has a few hundred)"
             )
         sizes[key] = total
         return total
