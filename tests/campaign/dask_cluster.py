@@ -12,12 +12,13 @@ import os
 import signal
 import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 
+from tests.helpers.commands import console_script
+
 HOST = "127.0.0.1"  # loopback only: the tests never talk to any other address
-DASK = str(Path(sys.executable).with_name("dask"))
+DASK = console_script("dask")
 #: Bound on starting a scheduler or a worker (s).
 START_TIMEOUT_S = 60.0
 
@@ -32,7 +33,8 @@ def free_port() -> int:
 def _env() -> dict[str, str]:
     env = dict(os.environ)
     env["DASK_DISTRIBUTED__WORKER__DAEMON"] = "False"
-    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        env[name] = "1"  # as a LocalCluster's workers (campaign.execute.local_cluster) run
     env["PYTHONWARNINGS"] = "ignore"
     return env
 
