@@ -487,6 +487,7 @@ def run_suite(suite: Suite, duration_s: float | None, only: str | None = None) -
 
 
 def main() -> None:
+    """Fly one suite and write its record."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("suite", choices=SUITES)
     parser.add_argument("--duration", type=float, default=None, help="shorten every run (s)")

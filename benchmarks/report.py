@@ -742,7 +742,7 @@ def _ekf_nees(records: Records) -> str:
         f"{num(nees['min'], 1)}–{num(nees['max'], 1)}",
         f"{min(rejected)}–{max(rejected)}" if rejected else "—",
     ]]  # fmt: skip
-    header = ["runs completed", f"navigation NEES (dim {nees['dimension']}), mean over the runs",
+    header = ["runs succeeded", f"navigation NEES (dim {nees['dimension']}), mean over the runs",
               f"two-sided 95 % interval of a {nees['runs']}-run mean", "range of the runs",
               "fixes rejected per run"]  # fmt: skip
     return table(header, rows)
@@ -782,23 +782,23 @@ def _robustness_tilt(records: Records) -> str:
             f"{_median_max_cm(g.get('position_error_at_20s_m'))} "
             f"({_median_max_cm(h.get('position_error_at_20s_m'))})",
             cm(g["min_clearance_m"]["min"], True),
-            str(g["obstacle_slack_steps_after_1s"]["max"]),
+            str(int(g["obstacle_slack_steps_after_1s"]["max"])),
             ", ".join(g["failure_causes"]) or "none",
         ])  # fmt: skip
     header = ["group: with P (without P)", "runs", "success", "error at 20 s, median / max",
               "min clearance", "most slack steps after 1 s in a run", "failures"]  # fmt: skip
-    return table(header, rows, "lrllllll")
+    return table(header, rows, "lrlllrl")
 
 
-def _execution_rows(records: Records, names: tuple[str, ...]) -> list[list[str]]:
+def _execution_rows(records: Records, names: dict[str, str]) -> list[list[str]]:
     rows = []
-    for name in names:
+    for name, label in names.items():
         f = records[name]["figures"]
         s, ex = f["summary"], f["execution"]
         low, high = s["success_rate_ci95"]
         solve = s["solve_time_ms"]
         rows.append([
-            f"`{' '.join(records[name]['command'][1:])}`",
+            label,
             f"{s['successes']} of {s['runs']} ({num(100 * low, 1)}–{num(100 * high, 1)} %)",
             ", ".join(f"{k}: {v}" for k, v in s["failures_by_cause"].items()) or "none",
             f"{ms(solve['median_of_run_medians'])} / {ms(solve['median_of_run_p95'])} / "
@@ -813,7 +813,8 @@ def _execution_rows(records: Records, names: tuple[str, ...]) -> list[list[str]]
        "robustness_tilt_robustness_no_P")  # fmt: skip
 def _robustness_tilt_summary(records: Records) -> str:
     rows = _execution_rows(
-        records, ("robustness_tilt_robustness", "robustness_tilt_robustness_no_P")
+        records,
+        {"robustness_tilt_robustness": "with P", "robustness_tilt_robustness_no_P": "without P"},
     )
     header = ["campaign", "successes (95 % CI)", "failures by cause",
               "solve: median of run medians / of run p95 / worst run p95 / worst",
@@ -968,6 +969,7 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Rewrite the blocks in place, or with ``--check`` only name those that differ."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if a block differs")
     parser.add_argument("--print", dest="show", metavar="NAME", help="print one block's body")
