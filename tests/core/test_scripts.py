@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
 import shutil
 import subprocess
@@ -22,10 +21,13 @@ from typing import Any, TypeVar
 
 import pytest
 
+from tests.helpers.commands import console_script
+from tests.helpers.values import differences
+
 REPO = Path(__file__).resolve().parents[2]
 SCRIPTS = REPO / "scripts"
 DIAGRAMS = REPO / "diagrams"
-TILTQUAD = Path(sys.executable).parent / "tiltquad"  # the console script of `pip install -e .`
+TILTQUAD = Path(console_script("tiltquad"))  # the console script of `pip install -e .`
 #: Figures that depend on the machine's speed or the process: left out of the comparisons.
 WALL_CLOCK = ("solve_time", "wall_time", "real_time_factor", "worker", "controller_step_ms")
 
@@ -47,14 +49,19 @@ def runs_script(script: str) -> Callable[[Test], Test]:
 def start(
     command: list[str | Path], cwd: Path, env: dict[str, str] | None = None
 ) -> subprocess.Popen[str]:
-    """Start ``command`` in ``cwd`` with its stdout and stderr captured."""
+    """Start ``command`` in ``cwd`` with its stdout and stderr captured.
+
+    The command runs in Python's UTF-8 mode (``PYTHONUTF8=1``: its files and pipes are UTF-8
+    whatever this machine's locale) and its output is read as UTF-8, unless ``env`` sets
+    ``PYTHONIOENCODING`` (then its pipes are read in that encoding)."""
+    env = {**(os.environ if env is None else env), "PYTHONUTF8": "1"}
     return subprocess.Popen(
         [str(part) for part in command],
         cwd=cwd,
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
-        text=True,
+        encoding=env.get("PYTHONIOENCODING", "utf-8").split(":")[0] or "utf-8",
     )
 
 
@@ -110,13 +117,19 @@ def compared(tmp_path_factory: pytest.TempPathFactory) -> Compared:
     """script -> (--out folder, stdout) of the two comparison commands, 0.2 s per run.
 
     Each is one process that spends most of its time drawing figures: started together, the
-    two take the time of one on two cores."""
+    two take the time of one on two cores. ``compare.py`` prints its table to a stdout that is
+    not UTF-8 (``PYTHONIOENCODING=latin-1``, as on a Latin-1 terminal): the table's "—" cannot
+    be encoded there, and must not stop the command."""
     cwd = tmp_path_factory.mktemp("compare")
-    args = {"compare.py": ("--out", "tilt"), "compare_illumination.py": ("--out", "il", "--quiet")}
+    # Not --quiet: that prints no table, and the printed table is what is tested.
+    args = {"compare.py": ("--out", "tilt"), "compare_illumination.py": ("--out", "il")}
+    envs = {"compare.py": {**os.environ, "PYTHONIOENCODING": "latin-1"}}
     procs: dict[str, subprocess.Popen[str]] = {}
     try:
         for script, extra in args.items():
-            procs[script] = start_script(script, "--duration", "0.2", *extra, cwd=cwd)
+            procs[script] = start_script(
+                script, "--duration", "0.2", *extra, cwd=cwd, env=envs.get(script)
+            )
         return {script: (cwd / args[script][1], finish(p).stdout) for script, p in procs.items()}
     finally:
         for proc in procs.values():
@@ -131,7 +144,7 @@ def test_simulate_writes_the_log_and_metrics_of_the_nominal_run(
 ) -> None:
     out, stdout = simulated
     assert stdout == ""  # --quiet
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
     assert metrics["completed"] and metrics["simulated_time_s"] == pytest.approx(0.2)
     assert (out / "log.npz").stat().st_size > 1000
     assert not list(out.glob("*.png")) and not (out / "replay.html").exists()
@@ -144,7 +157,7 @@ def test_replay_exports_the_html_of_a_simulated_log(
     html = tmp_path / "replay.html"
     done = run_script("replay.py", simulated[0] / "log.npz", "--html", html, cwd=tmp_path)
     assert f"wrote {html}" in done.stdout and "0.20 s" in done.stdout
-    text = html.read_text()
+    text = html.read_text(encoding="utf-8")
     assert "tiltquad-hud" in text and len(text) > 100_000
 
 
@@ -153,10 +166,12 @@ def test_compare_runs_the_three_tilt_scenarios(compared: Compared) -> None:
     out, stdout = compared["compare.py"]
     names = ("tilt_nominal", "tilt_wind", "tilt_noise")
     assert "| metric | " + " | ".join(names) + " |" in stdout
-    assert (out / "compare.md").read_text() in stdout
+    table = (out / "compare.md").read_text(encoding="utf-8")
+    assert "—" in table  # a character Latin-1 has not: the fixture's stdout is Latin-1
+    assert table.encode("latin-1", errors="replace").decode("latin-1") in stdout
     assert (out / "position_errors.png").is_file()
     for name in names:
-        metrics = json.loads((out / name / "metrics.json").read_text())
+        metrics = json.loads((out / name / "metrics.json").read_text(encoding="utf-8"))
         assert metrics["completed"] and metrics["simulated_time_s"] == pytest.approx(0.2)
 
 
@@ -164,10 +179,11 @@ def test_compare_runs_the_three_tilt_scenarios(compared: Compared) -> None:
 def test_compare_illumination_runs_the_three_illumination_scenarios(compared: Compared) -> None:
     out, stdout = compared["compare_illumination.py"]
     names = ("illumination_constrained", "illumination_paper_bounds", "illumination_unconstrained")
-    assert (out / "comparison.md").read_text() in stdout
-    assert sorted(json.loads((out / "comparison.json").read_text())) == sorted(names)
+    assert (out / "comparison.md").read_text(encoding="utf-8") in stdout
+    comparison = json.loads((out / "comparison.json").read_text(encoding="utf-8"))
+    assert sorted(comparison) == sorted(names)
     for name in names:
-        metrics = json.loads((out / name / "metrics.json").read_text())
+        metrics = json.loads((out / name / "metrics.json").read_text(encoding="utf-8"))
         assert metrics["completed"] and metrics["simulated_time_s"] == pytest.approx(0.2)
 
 
@@ -185,7 +201,8 @@ def test_render_diagrams_rewrites_the_stored_file_of_its_source_tree(tmp_path: P
     env = {**os.environ, "PYTHONPATH": path}
     done = run_script("render_diagrams.py", "tilt_open_loop", cwd=tmp_path, env=env)
     assert done.stdout == f"wrote {written}\n"
-    assert written.read_text() == (DIAGRAMS / "tilt_open_loop.dot").read_text()
+    stored_file = (DIAGRAMS / "tilt_open_loop.dot").read_text(encoding="utf-8")
+    assert written.read_text(encoding="utf-8") == stored_file
 
 
 TINY_CAMPAIGN = f"""
@@ -224,23 +241,16 @@ def physics(value: Any) -> dict[str, Any]:
     return {k: v for k, v in flat(value).items() if not any(w in k for w in WALL_CLOCK)}
 
 
-def same(a: Any, b: Any) -> bool:
-    """Equal, numbers to within 1e-12 (relative or absolute), NaN equal to NaN."""
-    if isinstance(a, float) and isinstance(b, float):
-        return math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-12) or (math.isnan(a) and math.isnan(b))
-    return a == b
-
-
 def stored(out: Path) -> dict[str, Any]:
     """A campaign folder's results: results.csv rows, summary.json, each run's two records."""
-    with open(out / "results.csv", newline="") as handle:
+    with open(out / "results.csv", newline="", encoding="utf-8") as handle:
         rows = list(csv.DictReader(handle))
     runs = {
-        f"{folder.name}/{name}": json.loads((folder / name).read_text())
+        f"{folder.name}/{name}": json.loads((folder / name).read_text(encoding="utf-8"))
         for folder in sorted((out / "runs").iterdir())
         for name in ("summary.json", "metrics.json")
     }
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     return {"rows": rows, "summary": summary, "runs": runs}
 
 
@@ -253,12 +263,15 @@ def test_campaign_on_two_dask_workers_matches_the_tiltquad_command(tmp_path: Pat
     assert TILTQUAD.is_file(), "`pip install -e .` installs the tiltquad command"
     run([TILTQUAD, "campaign", spec, "--workers", "0", "--out", "inline", "--quiet"], tmp_path)
     dask, inline = stored(tmp_path / "dask"), stored(tmp_path / "inline")
-    assert json.loads((tmp_path / "dask" / "execution.json").read_text())["workers"] == 2
+    execution = json.loads((tmp_path / "dask" / "execution.json").read_text(encoding="utf-8"))
+    # --workers is capped to the machine's cores (campaign.cli.workers_for_machine).
+    assert execution["workers"] == min(2, os.cpu_count() or 1)
     assert len(dask["rows"]) == 3 and [r["status"] for r in dask["rows"]] == ["ok"] * 3
     assert dask["summary"]["successes"] == 3
     a, b = physics(dask), physics(inline)
     assert a.keys() == b.keys()
-    assert {k: (a[k], b[k]) for k in a if not same(a[k], b[k])} == {}
+    # Dask workers run BLAS at one thread, the command at this environment's count.
+    assert differences(a, b) == {}
     # Each run was executed in a Dask worker process, not in the command's own process.
     for d, i in zip(dask["rows"], inline["rows"], strict=True):
         assert d["worker"] != i["worker"]

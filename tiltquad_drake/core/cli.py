@@ -338,10 +338,23 @@ def help_text(table: dict[str, Command]) -> str:
     return "\n".join(lines)
 
 
+def tolerate_unencodable_output() -> None:
+    """A character the terminal's encoding lacks (a table's "—" on a Latin-1 terminal) is
+    printed as "?" instead of stopping the command with a UnicodeEncodeError: each standard
+    stream that would raise gets ``errors="replace"`` (stderr backslash-escapes already)."""
+    for stream in (sys.stdout, sys.stderr):
+        if getattr(stream, "errors", None) == "strict" and hasattr(stream, "reconfigure"):
+            try:
+                stream.reconfigure(errors="replace")
+            except (ValueError, OSError):  # closed, or a stream that cannot change
+                pass
+
+
 def run_command(name: str, prog: str) -> int:
     """What a script in ``scripts/`` does: subcommand ``name`` on ``sys.argv[1:]``."""
     from tiltquad_drake.core.interrupts import guarded
 
+    tolerate_unencodable_output()
     # Guarded from the start: the imports take seconds, and Ctrl-C then is one line too.
     return guarded(prog, lambda: command(name)(sys.argv[1:], prog=prog))
 
@@ -350,6 +363,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``tiltquad COMMAND [ARGS]``."""
     from tiltquad_drake.core.interrupts import guarded
 
+    tolerate_unencodable_output()
     argv = list(sys.argv[1:] if argv is None else argv)
     prog = f"tiltquad {argv[0]}" if argv and not argv[0].startswith("-") else "tiltquad"
     # Guarded from the start: the imports take seconds, and Ctrl-C then is one line too.
