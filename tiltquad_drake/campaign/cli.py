@@ -148,7 +148,15 @@ def _run_and_report(args: argparse.Namespace, prog: str, campaign: Any, out: Pat
         from tiltquad_drake.campaign.store import RunStore
 
         RunStore(out).write_manifest(campaign)
-    summary, files = write_outputs(campaign, out)
+    try:
+        summary, files = write_outputs(campaign, out)
+    except OSError as exc:  # a full disk: the stored runs stay, the table and report can wait
+        sys.stderr.write(
+            f"{prog}: error: could not write the table and report into {out}: "
+            f"{exc.strerror or exc}; the stored runs are kept: run the same command with "
+            "--report-only to write them\n"
+        )
+        return 1
     if not args.quiet:
         keys = ("runs", "runs_stored", "successes", "success_rate", "failures_by_cause")
         print(json.dumps({k: summary[k] for k in keys}, indent=2))
