@@ -26,7 +26,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.helpers.commands import console_script
 from tiltquad_drake.campaign import parse_campaign, run_campaign, write_outputs
+from tiltquad_drake.campaign.cli import workers_for_machine
 from tiltquad_drake.campaign.results import failure_cause
 from tiltquad_drake.core.cli import simulate_main
 from tiltquad_drake.core.errors import ConfigError
@@ -42,14 +44,16 @@ from tiltquad_drake.vehicles import load_scenario, parse_scenario, vehicle_of
 
 REPO = Path(__file__).resolve().parents[2]
 DIAGRAMS = REPO / "diagrams"
-TILTQUAD = str(Path(sys.executable).with_name("tiltquad"))
+TILTQUAD = console_script("tiltquad")
 QUICK = ["--no-figures", "--no-replay", "--quiet"]
 
 
-def tiltquad(*args: str, timeout: float = 120, **kwargs) -> subprocess.CompletedProcess:
+def tiltquad(
+    *args: str, timeout: float = 120, cwd: Path = REPO, **kwargs
+) -> subprocess.CompletedProcess:
     """``tiltquad ARGS`` in a subprocess (bounded in time), text output captured."""
     return subprocess.run(
-        [TILTQUAD, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO, **kwargs
+        [TILTQUAD, *args], capture_output=True, text=True, timeout=timeout, cwd=cwd, **kwargs
     )
 
 
@@ -94,13 +98,14 @@ def test_class1_bad_out_fails_before_simulating(where, message, tmp_path):
     """Class 1: an --out that is a file, below a file, a device or not writable is one line and
     exit 2 before anything is simulated (the run would take seconds; this takes less than the
     import), and nothing is written."""
-    before = sorted(REPO.iterdir())
+    (tmp_path / "README.md").write_text("a user's file\n")  # run here: relative --out lands here
     start = time.perf_counter()
-    done = tiltquad("simulate", "tilt_nominal", "--out", where, *QUICK)
+    done = tiltquad("simulate", "tilt_nominal", "--out", where, *QUICK, cwd=tmp_path)
     assert done.returncode == 2
     assert message in one_line(done.stderr)
     assert time.perf_counter() - start < 30  # the 25 s SNOPT run is never started
-    assert sorted(REPO.iterdir()) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["README.md"]
+    assert (tmp_path / "README.md").read_text() == "a user's file\n"
 
 
 def test_class1_bad_html_fails_before_recording(tmp_path):
@@ -421,16 +426,17 @@ def test_class3_the_opt_in_flies_into_an_obstacle(tmp_path):
     ],
     ids=["--duration", "--fps", "--speed"],
 )
-def test_class3_command_line_limits(args, pattern):
+def test_class3_command_line_limits(args, pattern, tmp_path):
     """Class 3: flags that would never finish are one line and exit 2, at once."""
-    done = tiltquad(*args, *(["--out", "/tmp/never"] if args[0] == "simulate" else []))
+    never = tmp_path / "never"
+    done = tiltquad(*args, *(["--out", str(never)] if args[0] == "simulate" else []))
     assert done.returncode == 2 and re.search(pattern, one_line(done.stderr))
-    assert not Path("/tmp/never").exists()
+    assert not never.exists()
 
 
-def test_class3_campaign_sizes_and_workers(tmp_path):
+def test_class3_campaign_sizes(tmp_path):
     """Class 3: a campaign of more runs than the bound fails at once (not after expanding a
-    trillion seeds); --workers above the cores is capped with a note."""
+    trillion seeds)."""
     huge = "campaign: big\nscenario: tilt_nominal.yaml\ngroups:\n  - name: s\n    seeds: {count: "
     start = time.perf_counter()
     with pytest.raises(ConfigError, match=r"count must be an integer in \[1, 10000\]"):
@@ -446,11 +452,29 @@ def test_class3_campaign_sizes_and_workers(tmp_path):
             base_dir=DIAGRAMS,
         )
     assert time.perf_counter() - start < 10
+
+
+def test_class3_workers_above_the_cores_are_capped_with_a_note(tmp_path, monkeypatch, capsys):
+    """Class 3: --workers above the machine's cores is capped to them, with a note (not with
+    --quiet); up to the cores, or unset (all cores), it is kept. The cores are monkeypatched:
+    the test starts no worker on any machine."""
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
+    assert workers_for_machine(5, "tiltquad campaign", quiet=False) == 4
+    note = "tiltquad campaign: note: --workers 5 is more than this machine's 4 cores; using 4\n"
+    assert capsys.readouterr().err == note
+    assert workers_for_machine(5, "tiltquad campaign", quiet=True) == 4
+    for asked in (4, 1, 0, None):
+        assert workers_for_machine(asked, "tiltquad campaign", quiet=False) == asked
+    assert capsys.readouterr().err == ""
+    monkeypatch.undo()
+    # The command prints it too: --report-only runs nothing, so no worker is started.
+    cores = os.cpu_count() or 1
     campaign = write(tmp_path / "c.yaml", f"campaign: tiny\nscenario: {DIAGRAMS}/tilt_open_loop"
                      ".yaml\nduration_s: 0.2\ngroups:\n  - name: g\n    seeds: [0]\n")  # fmt: skip
-    done = tiltquad("campaign", str(campaign), "--workers", "64", "--out", str(tmp_path / "o"))
+    done = tiltquad("campaign", str(campaign), "--workers", str(cores + 1), "--report-only",
+                    "--out", str(tmp_path / "o"))  # fmt: skip
     assert done.returncode == 0, done.stderr
-    assert f"--workers 64 is more than this machine's {os.cpu_count()} cores" in done.stderr
+    assert f"--workers {cores + 1} is more than this machine's {cores} cores" in done.stderr
 
 
 # ---------------------------------------------------------------------------------------------
@@ -509,19 +533,24 @@ def test_class4_duplicate_keys_in_campaigns(tmp_path):
     assert parse_yaml("a: {b: 1}\nc: {b: 2}\n", "f") == {"a": {"b": 1}, "c": {"b": 2}}
 
 
-@pytest.mark.parametrize("name", ["../../x", "/tmp/x", "a/b", ".hidden", ""])
+@pytest.mark.parametrize("name", ["../../x", "ABSOLUTE/x", "a/b", ".hidden", ""])
 def test_class4_names_must_be_plain_file_names(name, tmp_path):
     """Class 4: a scenario or campaign name used as a path is refused with one line (it names
-    the output folder and would write outside out/)."""
+    the output folder and would write outside out/). Run in tmp_path/work: out/../../x is
+    tmp_path/x; ABSOLUTE stands for tmp_path."""
+    name = name.replace("ABSOLUTE", str(tmp_path))
+    work = tmp_path / "work"
+    work.mkdir()
     scenario = write(tmp_path / "s.yaml", f"name: '{name}'\ntilt: {{}}\n")
-    done = tiltquad("simulate", str(scenario), *QUICK)
+    done = tiltquad("simulate", str(scenario), *QUICK, cwd=work)
     assert done.returncode == 2
     assert "name" in one_line(done.stderr)
     campaign = write(tmp_path / "c.yaml", f"campaign: '{name}'\nscenario: {DIAGRAMS}/"
                      "tilt_open_loop.yaml\ngroups:\n  - name: g\n    seeds: [0]\n")  # fmt: skip
-    done = tiltquad("campaign", str(campaign))
+    done = tiltquad("campaign", str(campaign), cwd=work)
     assert done.returncode == 2 and "campaign" in one_line(done.stderr)
-    assert not (REPO / "x").exists() and not Path("/tmp/x").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.yaml", "s.yaml", "work"]
+    assert list(work.iterdir()) == []
 
 
 @pytest.mark.parametrize(
@@ -539,7 +568,8 @@ def test_class4_names_must_be_plain_file_names(name, tmp_path):
             None,
         ),
         (
-            T + "  planner: {waypoints_m: [[2, 2, 1.5], [20.0, 2, 1]], waypoint_times_s: [0, 20]}\n",
+            T
+            + "  planner: {waypoints_m: [[2, 2, 1.5], [20.0, 2, 1]], waypoint_times_s: [0, 20]}\n",
             r"waypoints_m\[1\] = \[20\.0, 2\.0, 1\.0\] is outside the room",
             None,
         ),

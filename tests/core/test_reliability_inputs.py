@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.helpers.commands import console_script
 from tiltquad_drake.campaign import parse_campaign, run_campaign, write_outputs
 from tiltquad_drake.core import log_format
 from tiltquad_drake.core.errors import ConfigError
@@ -41,7 +42,7 @@ from tiltquad_drake.vehicles import parse_scenario
 
 REPO = Path(__file__).resolve().parents[2]
 DIAGRAMS = REPO / "diagrams"
-TILTQUAD = str(Path(sys.executable).with_name("tiltquad"))
+TILTQUAD = console_script("tiltquad")
 QUICK = ["--no-figures", "--no-replay", "--quiet"]
 T = "name: t\ntilt:\n"
 #: The longest error line a bad input may give (characters): one readable line.

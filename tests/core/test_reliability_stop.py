@@ -30,11 +30,12 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers.commands import console_script
 from tiltquad_drake.core.cli import simulate_main
 
 REPO = Path(__file__).resolve().parents[2]
 DIAGRAMS = REPO / "diagrams"
-TILTQUAD = str(Path(sys.executable).with_name("tiltquad"))
+TILTQUAD = console_script("tiltquad")
 #: Longest wait for a known line or file, and for a process to end once signalled (s).
 WAIT_S = 240.0
 NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM"}
