@@ -151,3 +151,13 @@ def test_metrics_compare_exactly_where_not_float() -> None:
     )
     assert json_deviation(want | {"zero": 1e-14}, want) == 0.0  # below the absolute floor
     assert json_deviation({k: v for k, v in want.items() if k != "zero"}, want) == math.inf
+
+
+def test_wrapped_angles_compare_modulo_two_pi() -> None:
+    want = {"tilt_angles": np.array([[np.pi, 3.0]]), "state": np.array([[np.pi, 3.0]])}
+    got = {"tilt_angles": np.array([[-np.pi, 3.0]]), "state": np.array([[-np.pi, 3.0]])}
+    devs = deviations(got, want)
+    assert devs["tilt_angles"] == 0.0  # the same angle
+    assert devs["state"] == pytest.approx(2.0)  # not an angle: pi and -pi differ
+    got["tilt_angles"] = np.array([[-np.pi + 1e-3, 3.0]])
+    assert devs["tilt_angles"] < deviations(got, want)["tilt_angles"] < 1e-3

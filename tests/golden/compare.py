@@ -37,6 +37,10 @@ TOLERANCE = 1e-7
 #: change moves the iterate OSQP stops at, and the logs by up to 1.02e-5 between kernels; a 1e-6
 #: relative change of the mass moves them by 1e-2 (the state) and changes iteration counts.
 LOOSE_TOLERANCE = {"illumination_constrained": 1e-3, "illumination_curved": 1e-3}
+#: Signals that are angles wrapped to (-pi, pi] (rad): compared modulo 2 pi. A rotor tilted to
+#: the hover angle pi is logged as pi or -pi by the sign of a rounding-level residual (measured:
+#: tilt_slot_room under the Haswell and Zen kernels), the same physical angle.
+WRAPPED_ANGLES = frozenset({"tilt_angles"})
 #: A column's scale is at least this fraction of its signal's largest magnitude.
 SCALE_FLOOR = 1e-3
 #: Absolute floor of a metric comparison (metrics that are zero in the golden run).
@@ -100,9 +104,17 @@ def json_deviation(got: object, want: object) -> float:
 def deviations(got: Mapping[str, np.ndarray], want: Mapping[str, np.ndarray]) -> dict[str, float]:
     """Each signal's deviation; a signal present in only one of the two logs is inf."""
     names = sorted(set(got) | set(want))
-    return {
-        n: array_deviation(got[n], want[n]) if n in got and n in want else math.inf for n in names
-    }
+    out = {}
+    for n in names:
+        if n not in got or n not in want:
+            out[n] = math.inf
+        elif n in WRAPPED_ANGLES and got[n].shape == want[n].shape:
+            # The nearest representative of got modulo 2 pi, then compared as any signal.
+            nearest = want[n] + np.remainder(got[n] - want[n] + np.pi, 2 * np.pi) - np.pi
+            out[n] = array_deviation(nearest, want[n])
+        else:
+            out[n] = array_deviation(got[n], want[n])
+    return out
 
 
 def moved(devs: Mapping[str, float], limit: float) -> list[str]:

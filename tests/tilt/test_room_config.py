@@ -22,8 +22,9 @@ from tiltquad_drake.vehicles import load_scenario, parse_scenario, scenario_path
 from tiltquad_drake.viz.recording import make_meshcat
 
 SLOT = scenario_path("tilt_slot_room")
-#: The slot of tilt_slot_room.yaml: y in [2.55, 3.45] m; the collision cylinder's radius.
-SLOT_HALF_WIDTH_M, CYLINDER_RADIUS_M = 0.45, 0.28
+#: The slot of tilt_slot_room.yaml spans y in [2.5, 3.4] m; the path runs along y = 3 m; the
+#: collision cylinder's radius.
+SLOT_NORTH_EDGE_Y_M, PATH_Y_M, CYLINDER_RADIUS_M = 3.4, 3.0, 0.28
 
 
 def _slot_document() -> dict:
@@ -114,10 +115,10 @@ def test_the_slot_room_is_flown_and_its_room_is_in_the_log_and_the_replay(tmp_pa
         log = {name: archive[name] for name in archive.files}
     meta = json.loads(str(log.pop("meta")))
     assert meta["collision"] is None and meta["failure"] is None
-    # The path runs along y = 3 m, the slot's centre line: through the slot the nearest
-    # obstacles are its edges, 0.45 m to either side, so the cylinder's clearance is 0.17 m.
+    # The path runs along y = 3 m: through the slot the nearest obstacle is its north edge,
+    # 0.4 m away, so the cylinder's clearance is 0.12 m (the rows never bind).
     assert log["safety"][:, 0].min() == pytest.approx(
-        SLOT_HALF_WIDTH_M - CYLINDER_RADIUS_M, abs=5e-3
+        SLOT_NORTH_EDGE_Y_M - PATH_Y_M - CYLINDER_RADIUS_M, abs=5e-3
     )
     x = log["state"][:, 0]
     assert x[0] < 5.0 < x[-1]  # it passed the dividing wall
