@@ -356,3 +356,29 @@ def test_class2_ctrl_c_while_recording_html_writes_nothing(log_path, tmp_path):
     assert command.finish() == 130, command.stderr
     assert command.lines() == ["tiltquad replay: interrupted (Ctrl-C); nothing was written"]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_class2_a_signal_swallowed_inside_a_finaliser_still_stops_the_block() -> None:
+    """Class 2: Python only reports an exception raised in a finaliser or a weakref callback
+    (matplotlib's transforms have such callbacks, so a Ctrl-C while the figures were drawn
+    could be lost and the command exit 0); the optional outputs are written inside
+    ``noticed_interrupts``, which raises the signal again when the block ends."""
+    from tiltquad_drake.core.interrupts import Interrupted, noticed_interrupts
+
+    class SignalsWhenDeleted:
+        def __del__(self) -> None:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    went_on = []
+    with pytest.raises(Interrupted) as info:
+        with noticed_interrupts():
+            SignalsWhenDeleted()  # deleted at once: its exception is only reported
+            went_on.append(True)  # the swallowed signal did not stop the block here...
+    assert went_on and info.value.signum == signal.SIGINT  # ...but its end
+    with pytest.raises(Interrupted) as info:  # a signal that is not swallowed stops at once
+        with noticed_interrupts():
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):
+                pass
+            went_on.append(False)
+    assert went_on == [True] and info.value.signum == signal.SIGTERM

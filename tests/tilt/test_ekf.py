@@ -93,9 +93,11 @@ def test_propagation_without_noise_reproduces_the_plant():
     # measured 1.7e-6 m and 9.1e-9 rad after 1 s.
     assert error_p < 5e-6 and error_q < 5e-8
     np.testing.assert_allclose(est[10:13], x[10:13], atol=1e-12)  # ω from the ideal gyro
-    # Second order in the step: 4× the rate gives 1/16 of the error (measured 16.0).
-    error_p4, _, _, _ = _dead_reckoning_error(1600.0)
-    assert 12.0 < error_p / error_p4 < 20.0
+    # Second order in the step: 4× the rate gives 1/16 of the error (measured 16.0 for 200 and
+    # 800 Hz, within the IMU's 1000 Hz bound).
+    error_slow, _, _, _ = _dead_reckoning_error(200.0)
+    error_fast, _, _, _ = _dead_reckoning_error(800.0)
+    assert 12.0 < error_slow / error_fast < 20.0
 
 
 def test_a_static_vehicle_converges_and_finds_its_gyro_bias():

@@ -11,6 +11,8 @@ seconds to load) with it.
 - :func:`deferred_interrupts`: a block that must finish once started (writing a finished run's
   log and metrics): the first signal is held until the block ends and raised then; a second one
   raises at once.
+- :func:`noticed_interrupts`: a block that stops at once on a signal, even where code inside
+  swallows the exception (an optional output: the figures, the replay).
 - :func:`raise_if_interrupted`: a run stopped by a signal stops the command that ran it (a
   comparison, an in-process campaign), with the run's signal.
 - :func:`interrupts_blocked`: SIGINT blocked in this thread for a block; threads started in it
@@ -105,19 +107,52 @@ def guarded(prog: str, body: Callable[[], int], what: str = "nothing was written
 
 
 @contextlib.contextmanager
+def recording_interrupts(received: list[int]) -> Iterator[None]:
+    """Record the first SIGINT/SIGTERM in ``received`` instead of raising; a second signal
+    raises :class:`Interrupted` at once (main thread only; elsewhere the block runs as it is:
+    in a Dask worker thread signals are the worker process's business)."""
+    if not _main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        if received:
+            raise Interrupted(signum)
+        received.append(int(signum))
+
+    previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+@contextlib.contextmanager
 def deferred_interrupts() -> Iterator[None]:
     """Hold the first SIGINT/SIGTERM until the block ends, then raise it as
     :class:`Interrupted`; a second signal raises at once (main thread only; elsewhere the
     block runs as it is)."""
+    received: list[int] = []
+    with recording_interrupts(received):
+        yield
+    if received:
+        raise Interrupted(received[0])
+
+
+@contextlib.contextmanager
+def noticed_interrupts() -> Iterator[None]:
+    """SIGINT/SIGTERM raise :class:`Interrupted` at once, and again when the block ends if code
+    inside swallowed it: Python only reports an exception raised in a finaliser or a weakref
+    callback (matplotlib's transforms have such callbacks), and the command would go on."""
     if not _main_thread():
         yield
         return
     received: list[int] = []
 
     def handler(signum: int, frame: object) -> None:
-        if received:
-            raise Interrupted(signum)
         received.append(int(signum))
+        raise Interrupted(signum)
 
     previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
     try:

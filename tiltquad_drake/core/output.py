@@ -48,7 +48,12 @@ from pathlib import Path
 from typing import TypeVar
 
 from tiltquad_drake.core.errors import ConfigError, OutputError
-from tiltquad_drake.core.interrupts import Interrupted, deferred_interrupts, signal_of
+from tiltquad_drake.core.interrupts import (
+    Interrupted,
+    deferred_interrupts,
+    noticed_interrupts,
+    signal_of,
+)
 
 #: Files a run folder may hold (what the run writers write); anything else makes a folder
 #: foreign, and a run refuses to replace it.
@@ -435,7 +440,8 @@ class OutputFolder:
             return None
         self.writing = what  # left set by an interruption: its line names what it stopped
         try:
-            value = write()
+            with noticed_interrupts():  # a signal swallowed inside the drawing still stops
+                value = write()
         except OSError as exc:
             reason = _reason(exc)
             self.unwritten.append((what, reason))

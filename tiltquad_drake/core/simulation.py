@@ -21,13 +21,11 @@ one line for both.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import gc
 import signal
-import threading
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
@@ -54,25 +52,8 @@ terminate_as_interrupt = _interrupts.terminate_as_interrupt
 _raise_interrupted = _interrupts._raise_interrupted
 
 
-@contextlib.contextmanager
-def _stop_on_signals(received: list[int]) -> Iterator[None]:
-    """Record SIGINT/SIGTERM in ``received`` instead of raising (main thread only); a second
-    signal raises :class:`Interrupted`."""
-    if threading.current_thread() is not threading.main_thread():
-        yield  # a Dask worker thread: signals are the worker process's business
-        return
-
-    def handler(signum: int, frame: object) -> None:
-        if received:
-            raise Interrupted(signum)
-        received.append(int(signum))
-
-    previous = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
+#: Record SIGINT/SIGTERM instead of raising; a second signal raises :class:`Interrupted`.
+_stop_on_signals = _interrupts.recording_interrupts
 
 
 @dataclasses.dataclass
