@@ -29,6 +29,7 @@ import platform
 import subprocess
 import sys
 import tempfile
+import zipfile
 from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
@@ -195,11 +196,23 @@ def compare_with(rev: str) -> int:
                 continue
             same_log = (a / "log.npz").read_bytes() == (b / "log.npz").read_bytes()
             same_metrics = load_metrics(a) == load_metrics(b)
-            print(f"{stem}: log {'identical' if same_log else 'DIFFERS'}, "
+            changed = "" if same_log else f" (arrays: {', '.join(differing_arrays(a, b))})"
+            print(f"{stem}: log {'identical' if same_log else 'DIFFERS'}{changed}, "
                   f"metrics {'identical' if same_metrics else 'DIFFER'}")  # fmt: skip
             differ += not (same_log and same_metrics)
     print(f"{len(stems) - differ} of {len(stems)} scenarios byte-identical to {rev}")
     return 1 if differ else 0
+
+
+def differing_arrays(a: Path, b: Path) -> list[str]:
+    """The members of two runs' ``log.npz`` whose bytes differ, or that only one has."""
+    with zipfile.ZipFile(a / "log.npz") as za, zipfile.ZipFile(b / "log.npz") as zb:
+        names = sorted(set(za.namelist()) | set(zb.namelist()))
+        return [
+            n.removesuffix(".npy")
+            for n in names
+            if n not in za.namelist() or n not in zb.namelist() or za.read(n) != zb.read(n)
+        ]
 
 
 def main() -> int:
