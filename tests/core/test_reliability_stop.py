@@ -358,6 +358,8 @@ def test_class2_ctrl_c_while_recording_html_writes_nothing(log_path, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+# The finaliser's exception is what Python only reports: that report is the point of the test.
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_class2_a_signal_swallowed_inside_a_finaliser_still_stops_the_block() -> None:
     """Class 2: Python only reports an exception raised in a finaliser or a weakref callback
     (matplotlib's transforms have such callbacks, so a Ctrl-C while the figures were drawn
